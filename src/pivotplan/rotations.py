@@ -1,0 +1,176 @@
+"""Rotations: unit quaternions ``[w, x, y, z]`` (scalar first) and 3x3 matrices.
+
+One convention, stated once: quaternions are scalar first, as in the plan file
+format, and a pose maps body points into the world, ``p_world = R p_body + t``.
+scipy uses ``[x, y, z, w]``; conversions to and from it happen only here.
+
+The product rule is Hamilton's: ``quaternion_multiply(q_a, q_b)`` is the
+rotation ``R(q_a) @ R(q_b)`` (first ``q_b``, then ``q_a``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+__all__ = [
+    "check_quaternion",
+    "matrix_from_axis_angle",
+    "matrix_from_quaternion",
+    "quaternion_angle",
+    "quaternion_from_matrix",
+    "quaternion_multiply",
+    "perpendicular",
+    "rotation_between_vectors",
+    "unit",
+]
+
+
+def unit(v: np.ndarray, *, axis: int = -1) -> np.ndarray:
+    """Normalise vectors along ``axis``.
+
+    Parameters
+    ----------
+    v : (..., 3) float
+        Vectors; zero vectors are returned unchanged (no division by zero).
+    """
+    v = np.asarray(v, dtype=float)
+    n = np.linalg.norm(v, axis=axis, keepdims=True)
+    return np.divide(v, n, out=np.zeros_like(v), where=n > 0)
+
+
+def check_quaternion(q_wxyz: np.ndarray, *, name: str = "quaternion") -> np.ndarray:
+    """Validate and normalise a ``[w, x, y, z]`` quaternion.
+
+    Parameters
+    ----------
+    q_wxyz : (4,) float
+        Quaternion, scalar first; any non-zero norm is accepted and removed.
+
+    Returns
+    -------
+    (4,) float
+        Unit quaternion.
+
+    Raises
+    ------
+    ValueError
+        If the input has the wrong shape, is not finite or has zero norm.
+    """
+    q = np.asarray(q_wxyz, dtype=float)
+    if q.shape != (4,):
+        raise ValueError(f"{name} must have 4 components [w, x, y, z], got shape {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"{name} has non-finite components: {q.tolist()}")
+    n = np.linalg.norm(q)
+    if n < 1e-9:
+        raise ValueError(f"{name} has zero norm")
+    return q / n
+
+
+def matrix_from_quaternion(q_wxyz: np.ndarray) -> np.ndarray:
+    """Rotation matrix of ``[w, x, y, z]`` quaternions.
+
+    Parameters
+    ----------
+    q_wxyz : (4,) or (n, 4) float
+
+    Returns
+    -------
+    (3, 3) or (n, 3, 3) float
+    """
+    q = np.asarray(q_wxyz, dtype=float)
+    return Rotation.from_quat(q[..., [1, 2, 3, 0]]).as_matrix()
+
+
+def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:
+    """``[w, x, y, z]`` quaternion of rotation matrices, with ``w >= 0``.
+
+    Parameters
+    ----------
+    R : (3, 3) or (n, 3, 3) float
+
+    Returns
+    -------
+    (4,) or (n, 4) float
+    """
+    xyzw = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()
+    q = xyzw[..., [3, 0, 1, 2]]
+    # q and -q are the same rotation; pick the hemisphere w >= 0 for stable output.
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def quaternion_multiply(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``q_a * q_b`` of ``[w, x, y, z]`` quaternions."""
+    aw, ax, ay, az = np.moveaxis(np.asarray(q_a, dtype=float), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(q_b, dtype=float), -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quaternion_angle(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
+    """Angle in radians of the rotation between two quaternions (q ~ -q)."""
+    d = np.abs(np.sum(np.asarray(q_a) * np.asarray(q_b), axis=-1))
+    return 2.0 * np.arccos(np.clip(d, -1.0, 1.0))
+
+
+def matrix_from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices about one unit axis by one or many angles (Rodrigues).
+
+    Parameters
+    ----------
+    axis : (3,) float
+        Rotation axis (normalised here).
+    angle : float or (n,) float
+        Angles in radians.
+
+    Returns
+    -------
+    (3, 3) or (n, 3, 3) float
+    """
+    k = unit(axis)
+    a = np.asarray(angle, dtype=float)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    s = np.sin(a)[..., None, None]
+    c = np.cos(a)[..., None, None]
+    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+
+def rotation_between_vectors(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector ``a`` to unit vector ``b``.
+
+    Parameters
+    ----------
+    a, b : (3,) float
+
+    Returns
+    -------
+    (3, 3) float
+        ``R`` with ``R @ a == b``. For opposite vectors the half turn is about
+        an axis perpendicular to ``a`` chosen deterministically.
+    """
+    a = unit(a)
+    b = unit(b)
+    v = np.cross(a, b)
+    c = float(np.dot(a, b))
+    s = float(np.linalg.norm(v))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        return matrix_from_axis_angle(perpendicular(a), np.pi)
+    return matrix_from_axis_angle(v / s, np.arctan2(s, c))
+
+
+def perpendicular(a: np.ndarray) -> np.ndarray:
+    """A deterministic unit vector perpendicular to unit vector ``a`` (3,)."""
+    a = unit(a)
+    e = np.zeros(3)
+    e[int(np.argmin(np.abs(a)))] = 1.0
+    return unit(e - np.dot(e, a) * a)
