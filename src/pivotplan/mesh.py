@@ -19,6 +19,7 @@ import numpy as np
 import trimesh
 
 from .errors import MeshError, SettingsError, UnitsError
+from .raycast import contains_points
 
 __all__ = ["UNIT_SCALE", "MeshSettings", "ObjectMesh", "clean_mesh", "load_mesh"]
 
@@ -379,7 +380,7 @@ def _orient_outward(mesh: trimesh.Trimesh, watertight: bool, repairs: list[str])
     # of its two sides is inside the solid.
     scale = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
     probe = mesh.triangles_center + 1e-5 * scale * mesh.face_normals
-    inward = mesh.ray.contains_points(probe)
+    inward = contains_points(mesh, probe)
     if inward.any():
         faces = mesh.faces.copy()
         faces[inward] = faces[inward][:, ::-1]

@@ -1,0 +1,211 @@
+"""Stable placements (GetStable): the hull facets the object can rest on.
+
+A placement is a face of the convex hull, coplanar triangles merged into one
+polygon, such that the centre of mass projects strictly inside it with a margin.
+The paper runs GetStable on the simplified hull P^. We test the facets of the real
+hull P instead: a placement is a state the *real* object must rest in (free
+waypoints of a plan are checked on the original mesh), and every facet of P^ that
+the real object can actually rest on is a facet of P. The margin defaults to the
+Hausdorff distance between P and P^, so a placement stays stable for any object
+that P^ cannot tell apart from the real one, and for a centre of mass that far off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .geometry import convex_polygon_2d, polygon_signed_distance
+from .rotations import perpendicular, quaternion_from_matrix, rotation_between_vectors
+
+__all__ = ["Placement", "compute_placements", "merge_coplanar_faces", "placement_pose"]
+
+
+@dataclass(frozen=True, eq=False)
+class Placement:
+    """One stable resting pose of the object on the table.
+
+    The yaw about the vertical is free; the pose stored is the one that turns the
+    facet normal straight down by the smallest rotation, with the centre of mass
+    above the world origin and the lowest point on the table (z = 0).
+
+    Attributes
+    ----------
+    normal_obj : (3,) float
+        Outward unit normal of the resting facet, object frame (points to -z when placed).
+    quat_wxyz : (4,) float
+        Object-to-world rotation of the placed object.
+    position : (3,) float
+        Object-frame origin in the world when placed, metres.
+    support_obj : (k, 3) float
+        Support polygon (the real hull's face), counter-clockwise seen from below, object frame.
+    margin : float
+        Distance from the centre of mass's projection to the nearest polygon edge, metres.
+    com_height : float
+        Height of the centre of mass above the table, metres.
+    """
+
+    normal_obj: np.ndarray
+    quat_wxyz: np.ndarray
+    position: np.ndarray
+    support_obj: np.ndarray
+    margin: float
+    com_height: float
+
+    @property
+    def tipping_angle(self) -> float:
+        """Smallest tilt, radians, that moves the centre of mass over an edge."""
+        return float(np.arctan2(self.margin, self.com_height))
+
+
+def merge_coplanar_faces(
+    vertices: np.ndarray, faces: np.ndarray, *, tol: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Group the triangles of a convex polytope by their plane.
+
+    Parameters
+    ----------
+    vertices : (k, 3) float
+    faces : (f, 3) int
+        Outward-wound triangles.
+    tol : float
+        Two triangles are coplanar when ``(size * normal, offset)`` differ by less
+        than ``tol`` metres, where ``size`` is the polytope's diameter: their planes
+        then stay within about ``tol`` of each other across the whole object.
+
+    Returns
+    -------
+    labels : (f,) int
+        Group of each triangle.
+    normals : (g, 3) float
+        Unit outward normal of each group (area-weighted mean).
+    offsets : (g,) float
+        Plane offset of each group: ``normal . x <= offset`` inside.
+    """
+    tri = vertices[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(cross, axis=1)
+    n = cross / area2[:, None]
+    d = np.einsum("ij,ij->i", n, tri[:, 0])
+    size = float(np.linalg.norm(np.ptp(vertices, axis=0)))
+    # On a convex polytope two triangles in one plane belong to one face, so a
+    # plane-equality graph (no adjacency needed) gives the faces.
+    features = np.column_stack([n * size, d])
+    pairs = cKDTree(features).query_pairs(tol, output_type="ndarray")
+    graph = coo_matrix(
+        (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(faces), len(faces))
+    )
+    _, labels = connected_components(graph, directed=False)
+    g = labels.max() + 1
+    normals = np.zeros((g, 3))
+    np.add.at(normals, labels, cross)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    offsets = np.array([np.max(vertices @ normals[k]) for k in range(g)])
+    return labels, normals, offsets
+
+
+def placement_pose(normal_obj: np.ndarray, vertices: np.ndarray, com: np.ndarray):
+    """Rotation and position that rest the object on the facet with ``normal_obj``.
+
+    Parameters
+    ----------
+    normal_obj : (3,) float
+        Outward facet normal, object frame.
+    vertices : (k, 3) float
+        Hull vertices, object frame.
+    com : (3,) float
+        Centre of mass, object frame.
+
+    Returns
+    -------
+    R_obj2world : (3, 3) float
+    position : (3,) float
+    """
+    R = rotation_between_vectors(normal_obj, np.array([0.0, 0.0, -1.0]))
+    z_min = float(np.min(vertices @ R[2]))
+    c = R @ com
+    return R, np.array([-c[0], -c[1], -z_min])
+
+
+def compute_placements(
+    hull_vertices: np.ndarray,
+    hull_faces: np.ndarray,
+    com: np.ndarray,
+    *,
+    margin: float,
+    tol: float | None = None,
+) -> tuple[Placement, ...]:
+    """Stable placements of the object.
+
+    Parameters
+    ----------
+    hull_vertices : (k, 3) float
+        Vertices of the real convex hull P, object frame.
+    hull_faces : (f, 3) int
+        Outward-wound triangles of P.
+    com : (3,) float
+        Centre of mass, object frame.
+    margin : float
+        Required distance, metres, from the projected centre of mass to the support
+        polygon's boundary (the placement is stable only if strictly greater).
+    tol : float, optional
+        Coplanarity tolerance in metres; default ``1e-6`` of the hull diameter.
+
+    Returns
+    -------
+    tuple of Placement
+        Sorted by decreasing tipping angle (most stable first).
+    """
+    size = float(np.linalg.norm(np.ptp(hull_vertices, axis=0)))
+    tol = 1e-6 * size if tol is None else tol
+    labels, normals, offsets = merge_coplanar_faces(hull_vertices, hull_faces, tol=tol)
+    # The real face in each plane: every hull vertex within the tolerance of it (this
+    # also joins groups whose normals differ by rounding but whose vertices agree).
+    on_face = hull_vertices @ normals.T >= offsets - tol  # (k, g)
+    count = on_face.sum(axis=0)
+    centroid = (on_face.T @ hull_vertices) / count[:, None]
+    radius = np.sqrt(
+        np.max(on_face * np.sum((hull_vertices[:, None, :] - centroid[None]) ** 2, axis=2), axis=0)
+    )
+    # Cheap rejection first: a face whose bounding circle (about its vertex centroid)
+    # does not contain the projected centre of mass with the margin cannot hold it.
+    c_proj = com - (normals @ com - offsets)[:, None] * normals
+    candidates = np.flatnonzero(
+        (count >= 3) & (np.linalg.norm(c_proj - centroid, axis=1) < radius - margin)
+    )
+    found = []
+    seen = set()
+    for k in candidates:
+        key = on_face[:, k].tobytes()
+        if key in seen:
+            continue
+        seen.add(key)
+        n, h = normals[k], offsets[k]
+        pts = hull_vertices[on_face[:, k]]
+        u = perpendicular(n)
+        v = np.cross(n, u)  # (u, v, n) right-handed: counter-clockwise seen from outside
+        poly2 = convex_polygon_2d(np.column_stack([pts @ u, pts @ v]))
+        if len(poly2) < 3:
+            continue
+        c2 = np.array([com @ u, com @ v])
+        m = polygon_signed_distance(c2, poly2)
+        if not m > margin:
+            continue
+        support = poly2[:, :1] * u + poly2[:, 1:] * v + h * n
+        R, pos = placement_pose(n, hull_vertices, com)
+        found.append(
+            Placement(
+                normal_obj=n,
+                quat_wxyz=quaternion_from_matrix(R),
+                position=pos,
+                support_obj=support,
+                margin=float(m),
+                com_height=float(h - com @ n),
+            )
+        )
+    found.sort(key=lambda p: -p.tipping_angle)
+    return tuple(found)
