@@ -127,13 +127,15 @@ def collision_free_angles(
     for g in range(len(grasps)):
         R = grasps.grp2obj_rotations(g, angles)  # (a, 3, 3)
         box_c, box_h = gripper.box_arrays(float(grasps.width[g]))  # (b, 3) each
-        nb = len(box_c)
-        centers = grasps.center[g] + np.einsum("aij,bj->abi", R, box_c)  # (a, b, 3)
-        # Box-major order keeps equal box sizes together (one FCL shape per box).
-        hit = collider.boxes_collide(
-            centers.transpose(1, 0, 2).reshape(-1, 3),
-            np.tile(R, (nb, 1, 1)),
-            np.repeat(box_h, n_angles, axis=0),
-        )
-        free[g] = ~hit.reshape(nb, n_angles).any(axis=0)
+        ok = np.ones(n_angles, dtype=bool)
+        # Palm first (it collides most often), then each finger only where the
+        # angle is still open: an angle is lost as soon as one box hits.
+        for b in (2, 0, 1):
+            idx = np.flatnonzero(ok)
+            if len(idx) == 0:
+                break
+            centers = grasps.center[g] + R[idx] @ box_c[b]
+            hit = collider.boxes_collide(centers, R[idx], np.tile(box_h[b], (len(idx), 1)))
+            ok[idx[hit]] = False
+        free[g] = ok
     return free

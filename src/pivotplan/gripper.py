@@ -114,8 +114,21 @@ class Gripper:
 
     @classmethod
     def unit(cls) -> Gripper:
-        """The default scaled to the paper's objects normalised to a 1 m cube."""
-        return cls.default().scaled(1.0 / 0.14 * 1.2)
+        """For the paper's objects normalised to a 1 m cube: the default scaled by 60/7.
+
+        The 14 cm stroke becomes 1.2 m, so every grasp across the unit cube fits.
+        """
+        return cls(
+            max_opening=1.2,
+            min_opening=0.0,
+            finger_length=0.514,
+            finger_width=0.171,
+            finger_thickness=0.069,
+            pad_height=0.034,
+            tip_extension=0.069,
+            palm_thickness=0.257,
+            palm_width=0.429,
+        )
 
     def scaled(self, factor: float) -> Gripper:
         """The same gripper with every dimension multiplied by ``factor``."""

@@ -83,7 +83,8 @@ class ObjectMesh:
     raw_faces : int
         Number of faces in the file.
     raw_watertight : bool
-        Whether the file's mesh was watertight as read.
+        Whether the file's mesh, once coincident vertices are merged, was a closed
+        outward-oriented surface needing no repair.
     repairs : tuple of str
         Every change made to the mesh or approximation used, in plain words.
     """
@@ -199,8 +200,6 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, settings: MeshSettings) 
         raise MeshError("the mesh has faces that index missing vertices; re-export the file")
 
     raw_faces = len(faces)
-    raw = trimesh.Trimesh(vertices, faces, process=False)
-    raw_watertight = bool(raw.is_watertight)
 
     mesh_to_object = _mesh_to_object(vertices, settings)
     v_obj = vertices @ mesh_to_object[:3, :3].T + mesh_to_object[:3, 3]
@@ -212,6 +211,9 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, settings: MeshSettings) 
     mesh.merge_vertices()
     if len(mesh.vertices) < n_v:
         repairs.append(f"merged {n_v - len(mesh.vertices)} duplicate vertices")
+    # STL stores every triangle with its own corners: judge the file's mesh after
+    # its coincident vertices are merged, before any repair.
+    raw_watertight = bool(mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0)
     _remove_bad_faces(mesh, repairs)
     if len(mesh.faces) < 4:
         raise MeshError("the mesh has fewer than 4 non-degenerate triangles; it encloses no volume")

@@ -1,0 +1,328 @@
+"""The object model: everything computed once per object (Algorithm 2 of the paper).
+
+:func:`build_model` is the pure pipeline, mesh in, :class:`ObjectModel` out:
+
+1. convex hull P and simplified hull P^ with an exact Hausdorff distance,
+2. stable placements,
+3. antipodal grasps on the original mesh,
+4. collision-free gripper angles per grasp (FCL),
+5. feasible grasps per placement and the regrasp graph's connectivity, for any tilt limit.
+
+It does no file or cache I/O; :func:`pivotplan.api.prepare` adds those.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from .collision import ObjectCollider, collision_free_angles
+from .errors import ModelError, SettingsError
+from .grasps import GraspSet, GraspSettings, sample_antipodal_candidates, trim_grasps
+from .gripper import Gripper
+from .hull import HullModel, build_hulls
+from .mesh import MeshSettings, ObjectMesh
+from .placements import Placement, compute_placements
+from .regrasp import RegraspGraph, build_regrasp_graph
+
+__all__ = ["MODEL_VERSION", "ModelSettings", "ObjectModel", "Progress", "build_model"]
+
+#: Bumped whenever the pipeline's results change; part of every cache key.
+MODEL_VERSION = 1
+
+#: ``progress(stage, done, total)`` is called as the pipeline advances.
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True, kw_only=True)
+class ModelSettings:
+    """Every parameter of the offline pipeline (all are part of the cache key).
+
+    Attributes
+    ----------
+    mesh : MeshSettings
+        Units, normalisation and centre-of-mass override.
+    hausdorff : float or None
+        Hausdorff bound of P^ in metres; None means ``hausdorff_fraction`` of the
+        object's bounding-box diagonal.
+    hausdorff_fraction : float
+        Default bound as a fraction of the diagonal (1%).
+    grasps : GraspSettings
+    gripper : Gripper or None
+        None picks :meth:`Gripper.unit` for normalised objects, else :meth:`Gripper.default`.
+    placement_margin : float
+        Extra margin, metres, beyond the Hausdorff distance, that the centre of mass
+        must keep from the edges of a support polygon.
+    table_clearance : float
+        Gap, metres, that gripper boxes keep above the table in placements.
+    n_angles : int
+        Gripper angles per grasp (360: one degree apart).
+    seed : int
+        Seed of every random choice (grasp sampling).
+    """
+
+    mesh: MeshSettings = field(default_factory=MeshSettings)
+    hausdorff: float | None = None
+    hausdorff_fraction: float = 0.01
+    grasps: GraspSettings = field(default_factory=GraspSettings)
+    gripper: Gripper | None = None
+    placement_margin: float = 0.0
+    table_clearance: float = 0.0
+    n_angles: int = 360
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.hausdorff is not None and not (np.isfinite(self.hausdorff) and self.hausdorff >= 0):
+            raise SettingsError(f"the Hausdorff bound must be a number >= 0, got {self.hausdorff}")
+        if not 0 <= self.hausdorff_fraction < 1:
+            raise SettingsError("hausdorff_fraction must be in [0, 1)")
+        if self.n_angles < 4:
+            raise SettingsError("n_angles must be at least 4")
+        if self.placement_margin < 0 or self.table_clearance < 0:
+            raise SettingsError("placement_margin and table_clearance must be >= 0")
+
+    def resolved_gripper(self) -> Gripper:
+        """The gripper actually used."""
+        if self.gripper is not None:
+            return self.gripper
+        return Gripper.unit() if self.mesh.normalize else Gripper.default()
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready dict, with the gripper resolved."""
+        d = dataclasses.asdict(self)
+        d["gripper"] = self.resolved_gripper().to_dict()
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectModel:
+    """The offline object model of one object.
+
+    Attributes
+    ----------
+    name : str
+        What the user called the object (``ycb:035_power_drill`` or a path).
+    mesh_path : str
+        The mesh file read.
+    mesh_sha256 : str
+        Hex digest of the mesh file's bytes.
+    settings : ModelSettings
+    mesh : ObjectMesh
+        The cleaned original mesh, object frame.
+    hull : HullModel
+        P and P^.
+    placements : tuple of Placement
+    grasps : GraspSet
+    gripper : Gripper
+    collision_free : (g, a) bool
+        Gripper angles clear of the object, per grasp (angle k is ``2 pi k / a``).
+    graph : RegraspGraph
+    timings : dict of str to float
+        Seconds spent in each stage when the model was built.
+    """
+
+    name: str
+    mesh_path: str
+    mesh_sha256: str
+    settings: ModelSettings
+    mesh: ObjectMesh
+    hull: HullModel
+    placements: tuple[Placement, ...]
+    grasps: GraspSet
+    gripper: Gripper
+    collision_free: np.ndarray
+    graph: RegraspGraph
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def build_seconds(self) -> float:
+        """Total offline time, seconds."""
+        return float(sum(self.timings.values()))
+
+    def feasible_grasps(self, placement: int, tilt_limit_deg: float) -> np.ndarray:
+        """G_v: grasps usable at a placement within a tilt limit (degrees), ``(k,)`` int."""
+        return self.graph.feasible_grasps(placement, np.radians(tilt_limit_deg))
+
+    def connectivity(self, tilt_limit_deg: float, *, same_angle: bool = False) -> np.ndarray:
+        """Connectivity matrix M of the placements for a tilt limit (degrees), ``(v, v)`` bool."""
+        return self.graph.connectivity(np.radians(tilt_limit_deg), same_angle=same_angle)
+
+    def summary(self) -> dict:
+        """A JSON-ready summary (the keys of ``pivotplan info --json``)."""
+        free = self.collision_free
+        return {
+            "object": self.name,
+            "mesh": self.mesh_path,
+            "mesh_sha256": self.mesh_sha256,
+            "units": self.settings.mesh.units,
+            "normalize": self.settings.mesh.normalize,
+            "mesh_to_object": self.mesh.mesh_to_object.tolist(),
+            "faces": int(len(self.mesh.faces)),
+            "raw_faces": int(self.mesh.raw_faces),
+            "watertight": bool(self.mesh.watertight),
+            "raw_watertight": bool(self.mesh.raw_watertight),
+            "repairs": list(self.mesh.repairs),
+            "volume": self.mesh.volume,
+            "com": self.mesh.com.tolist(),
+            "diagonal": self.mesh.diagonal,
+            "hull_vertices": int(len(self.hull.vertices)),
+            "simplified_hull_vertices": int(len(self.hull.simplified_vertices)),
+            "hausdorff": self.hull.hausdorff,
+            "hausdorff_bound": self.hull.hausdorff_bound,
+            "placements": len(self.placements),
+            "placement_tipping_deg": [round(float(np.degrees(p.tipping_angle)), 2) for p in self.placements],
+            "grasps": len(self.grasps),
+            "collision_free_fraction": float(free.mean()) if free.size else 0.0,
+            "connected_pairs": {
+                str(t): int(np.triu(self.connectivity(t)).sum()) for t in (10, 20, 40, 60, 80)
+            },
+            "gripper": self.gripper.to_dict(),
+            "seed": self.settings.seed,
+            "build_seconds": round(self.build_seconds, 3),
+            "timings": {k: round(v, 3) for k, v in self.timings.items()},
+        }
+
+
+def _hull_planes(hull: HullModel) -> np.ndarray:
+    # Every point of P is within d_H of P^, so P^'s facet planes pushed out by
+    # d_H contain P: a cheap, valid separating test for collision checks.
+    eq = ConvexHull(hull.simplified_vertices).equations.copy()
+    eq[:, 3] -= hull.hausdorff
+    return eq
+
+
+def _select_grasps(
+    mesh: ObjectMesh,
+    candidates: GraspSet,
+    order: np.ndarray,
+    collider: ObjectCollider,
+    gripper: Gripper,
+    settings: ModelSettings,
+    progress: Progress | None,
+) -> tuple[GraspSet, np.ndarray]:
+    """Collision-check grasps in trimmed order; keep those with a free angle."""
+    wanted = settings.grasps.max_grasps
+    kept, tables = [], []
+    batch = 16
+    for s in range(0, len(order), batch):
+        idx = order[s : s + batch]
+        free = collision_free_angles(collider, candidates.subset(idx), gripper, n_angles=settings.n_angles)
+        for i, row in zip(idx, free, strict=True):
+            if row.any() and len(kept) < wanted:
+                kept.append(i)
+                tables.append(row)
+        if progress:
+            progress("gripper angles", min(len(kept), wanted), wanted)
+        if len(kept) >= wanted:
+            break
+    if not kept:
+        return candidates.subset(np.zeros(0, dtype=int)), np.zeros((0, settings.n_angles), bool)
+    return candidates.subset(np.asarray(kept)), np.asarray(tables)
+
+
+def build_model(
+    mesh: ObjectMesh,
+    settings: ModelSettings,
+    *,
+    name: str = "object",
+    mesh_path: str = "",
+    mesh_sha256: str = "",
+    progress: Progress | None = None,
+) -> ObjectModel:
+    """Run the offline pipeline on a cleaned mesh.
+
+    Parameters
+    ----------
+    mesh : ObjectMesh
+    settings : ModelSettings
+    name, mesh_path, mesh_sha256 : str
+        Identity of the object, recorded in the model.
+    progress : callable, optional
+        ``progress(stage, done, total)``.
+
+    Raises
+    ------
+    ModelError
+        When no placement is stable or no grasp fits the gripper, with what to change.
+    """
+    timings: dict[str, float] = {}
+    rng = np.random.default_rng(settings.seed)
+    gripper = settings.resolved_gripper()
+
+    def step(stage: str):
+        if progress:
+            progress(stage, 0, 1)
+        return time.perf_counter()
+
+    t = step("hulls")
+    bound = settings.hausdorff if settings.hausdorff is not None else settings.hausdorff_fraction * mesh.diagonal
+    hull = build_hulls(mesh.vertices, bound)
+    timings["hulls"] = time.perf_counter() - t
+
+    t = step("placements")
+    placements = compute_placements(
+        hull.vertices, hull.faces, mesh.com, margin=hull.hausdorff + settings.placement_margin
+    )
+    timings["placements"] = time.perf_counter() - t
+    if not placements:
+        raise ModelError(
+            "the object has no stable placement with the required margin "
+            f"({(hull.hausdorff + settings.placement_margin) * 1000:.3g} mm); lower --hausdorff "
+            "or the placement margin, or check the centre of mass"
+        )
+
+    t = step("grasps")
+    tm = mesh.trimesh()
+    gs = settings.grasps
+    candidates = sample_antipodal_candidates(
+        tm,
+        n_samples=gs.n_samples,
+        finger_friction=gs.finger_friction,
+        min_width=gripper.min_opening,
+        max_width=gripper.max_opening,
+        rng=rng,
+    )
+    order = trim_grasps(candidates, min_distance=gs.trim_distance * mesh.diagonal)
+    timings["grasps"] = time.perf_counter() - t
+    if len(order) == 0:
+        ext = np.ptp(mesh.vertices, axis=0)
+        raise ModelError(
+            f"no antipodal grasp fits the gripper (opening {gripper.min_opening:.3g} to "
+            f"{gripper.max_opening:.3g} m; object extents {np.round(ext, 4).tolist()} m); use a "
+            "gripper with a wider opening (--gripper), --normalize, or check --units"
+        )
+
+    t = step("gripper angles")
+    collider = ObjectCollider(mesh.vertices, mesh.faces, _hull_planes(hull))
+    grasps, free = _select_grasps(mesh, candidates, order, collider, gripper, settings, progress)
+    timings["gripper angles"] = time.perf_counter() - t
+    if len(grasps) == 0:
+        raise ModelError(
+            f"all {len(order)} antipodal grasps collide with the object at every gripper angle; "
+            "use a gripper with shorter or thinner fingers (--gripper)"
+        )
+
+    t = step("regrasp graph")
+    graph = build_regrasp_graph(
+        placements, grasps, free, gripper, table_clearance=settings.table_clearance
+    )
+    timings["regrasp graph"] = time.perf_counter() - t
+    return ObjectModel(
+        name=name,
+        mesh_path=mesh_path,
+        mesh_sha256=mesh_sha256,
+        settings=settings,
+        mesh=mesh,
+        hull=hull,
+        placements=placements,
+        grasps=grasps,
+        gripper=gripper,
+        collision_free=free,
+        graph=graph,
+        timings=timings,
+    )
