@@ -15,7 +15,7 @@ from .mesh import MeshSettings, load_mesh
 from .model import ModelSettings, ObjectModel, Progress, build_model
 from .objects import resolve_object
 
-__all__ = ["PrepareReport", "ModelWarning", "prepare", "prepare_with_report"]
+__all__ = ["ModelWarning", "PrepareReport", "prepare", "prepare_with_report"]
 
 
 class ModelWarning(UserWarning):
@@ -115,9 +115,9 @@ def prepare_with_report(
                 stacklevel=2,
             )
     mesh = load_mesh(source.path, settings.mesh)
-    for note in mesh.repairs:
-        if not note.startswith("merged"):  # merging STL's split vertices is routine
-            warnings.warn(f"{source.spec}: {note}", ModelWarning, stacklevel=2)
+    notes = [r for r in mesh.repairs if not r.startswith("merged")]  # STL's split vertices: routine
+    if notes:
+        warnings.warn(f"{source.spec}: {'; '.join(notes)}", ModelWarning, stacklevel=2)
     model = build_model(
         mesh,
         settings,

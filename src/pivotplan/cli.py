@@ -32,7 +32,8 @@ def _parse_hausdorff(text: str) -> float | str:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"--hausdorff takes metres (e.g. 0.002) or a percentage of the diagonal (e.g. 1%), got {text!r}"
+            "--hausdorff takes metres (e.g. 0.002) or a percentage of the diagonal (e.g. 1%), "
+            f"got {text!r}"
         ) from None
     if not (np.isfinite(value) and value >= 0):
         raise argparse.ArgumentTypeError("--hausdorff must be >= 0")
@@ -50,21 +51,42 @@ def _parse_com(text: str) -> tuple[float, float, float]:
 
 
 def _object_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("object", help="mesh file (STL/OBJ/PLY/OFF/GLB) or built-in name, e.g. ycb:035_power_drill")
+    p.add_argument(
+        "object", help="mesh file (STL/OBJ/PLY/OFF/GLB) or built-in name, e.g. ycb:035_power_drill"
+    )
     g = p.add_argument_group("object options")
-    g.add_argument("--units", choices=["m", "cm", "mm"], help="units of the mesh file (default: the collection's, else m)")
-    g.add_argument("--normalize", action="store_true", help="scale the object to fit a 1 m cube (the paper's study)")
+    g.add_argument(
+        "--units",
+        choices=["m", "cm", "mm"],
+        help="units of the mesh file (default: the collection's, else m)",
+    )
+    g.add_argument(
+        "--normalize",
+        action="store_true",
+        help="scale the object to fit a 1 m cube (the paper's study)",
+    )
     g.add_argument(
         "--hausdorff",
         type=_parse_hausdorff,
         default="1%",
-        help="Hausdorff bound of the simplified hull: metres, or a percentage of the diagonal (default 1%%)",
+        help="Hausdorff bound of the simplified hull: metres, or a percentage of the "
+        "diagonal (default 1%%)",
     )
     g.add_argument("--seed", type=int, default=0, help="seed of the grasp sampler (default 0)")
-    g.add_argument("--com", type=_parse_com, help="centre of mass x,y,z in the object frame, metres")
-    g.add_argument("--gripper", default=None, help="gripper: 'default', 'unit' or a JSON file of dimensions")
-    g.add_argument("--max-grasps", type=int, default=None, help="grasps kept after trimming (default 100)")
-    g.add_argument("--cache", default=None, help="model cache folder (default $PIVOTPLAN_CACHE or the user cache)")
+    g.add_argument(
+        "--com", type=_parse_com, help="centre of mass x,y,z in the object frame, metres"
+    )
+    g.add_argument(
+        "--gripper", default=None, help="gripper: 'default', 'unit' or a JSON file of dimensions"
+    )
+    g.add_argument(
+        "--max-grasps", type=int, default=None, help="grasps kept after trimming (default 100)"
+    )
+    g.add_argument(
+        "--cache",
+        default=None,
+        help="model cache folder (default $PIVOTPLAN_CACHE or the user cache)",
+    )
     g.add_argument("--no-cache", action="store_true", help="neither read nor write the model cache")
 
 
@@ -79,7 +101,9 @@ def _gripper_from_arg(arg: str | None):
         return Gripper.unit()
     path = Path(arg)
     if not path.is_file():
-        raise SettingsError(f"--gripper takes 'default', 'unit' or a JSON file; {arg} is none of these")
+        raise SettingsError(
+            f"--gripper takes 'default', 'unit' or a JSON file; {arg} is none of these"
+        )
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
@@ -164,14 +188,18 @@ def _summary_lines(report, seconds: float) -> list[str]:
     ext = np.ptp(m.mesh.vertices, axis=0)
     lines = [f"object      {m.name}  ({m.mesh_path})"]
     state = "watertight" if m.mesh.raw_watertight else "not watertight as read"
-    lines.append(f"mesh        {s['raw_faces']} faces in the file, {s['faces']} after cleaning; {state}")
+    lines.append(
+        f"mesh        {s['raw_faces']} faces in the file, {s['faces']} after cleaning; {state}"
+    )
     for r in m.mesh.repairs:
         lines.append(f"            - {r}")
     lines.append(
         "size        "
         + " x ".join(_fmt_len(e) for e in ext)
         + f", volume {m.mesh.volume * 1e6:.4g} cm^3, centre of mass "
-        + "[" + ", ".join(f"{c:.4g}" for c in m.mesh.com) + "] m"
+        + "["
+        + ", ".join(f"{c:.4g}" for c in m.mesh.com)
+        + "] m"
     )
     lines.append(
         f"hull        {s['hull_vertices']} vertices -> {s['simplified_hull_vertices']} simplified, "
@@ -181,7 +209,8 @@ def _summary_lines(report, seconds: float) -> list[str]:
     more = " ..." if len(s["placement_tipping_deg"]) > 8 else ""
     lines.append(f"placements  {s['placements']} stable; tipping angles {tips}{more} deg")
     lines.append(
-        f"grasps      {s['grasps']} antipodal grasps; {s['collision_free_fraction']:.0%} of gripper "
+        f"grasps      {s['grasps']} antipodal grasps; "
+        f"{s['collision_free_fraction']:.0%} of gripper "
         "angles collision-free"
     )
     pairs = ", ".join(f"{k} deg: {v}" for k, v in s["connected_pairs"].items())
@@ -208,7 +237,8 @@ def _info_lines(report) -> list[str]:
     free = m.collision_free.mean(axis=1)
     lines.append("")
     lines.append(
-        f"grasps: width {_fmt_len(float(w.min()))} to {_fmt_len(float(w.max()))}; collision-free angles "
+        f"grasps: width {_fmt_len(float(w.min()))} to {_fmt_len(float(w.max()))}; "
+        "collision-free angles "
         f"per grasp {free.min():.0%} to {free.max():.0%} (median {np.median(free):.0%}); friction "
         f"cone use up to {np.degrees(m.grasps.cone_angle.max()):.1f}° of "
         f"{np.degrees(np.arctan(m.settings.grasps.finger_friction)):.1f}°"
@@ -326,7 +356,8 @@ def main(argv: list[str] | None = None) -> int:
         if os.environ.get("PIVOTPLAN_DEBUG"):
             raise
         print(
-            f"internal error: {type(exc).__name__}: {exc} (set PIVOTPLAN_DEBUG=1 for the traceback; "
+            f"internal error: {type(exc).__name__}: {exc} "
+            "(set PIVOTPLAN_DEBUG=1 for the traceback; "
             "please report it)",
             file=sys.stderr,
         )

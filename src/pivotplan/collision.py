@@ -12,8 +12,8 @@ import fcl
 import numpy as np
 import trimesh
 
-from .gripper import Gripper
 from .grasps import GraspSet
+from .gripper import Gripper
 from .raycast import contains_points
 
 __all__ = ["ObjectCollider", "collision_free_angles"]

@@ -12,8 +12,8 @@ from scipy.spatial import ConvexHull, QhullError
 __all__ = [
     "convex_polygon_2d",
     "point_triangle_distance",
-    "polygon_signed_distance",
     "points_to_convex_hull_distance",
+    "polygon_signed_distance",
 ]
 
 

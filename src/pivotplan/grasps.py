@@ -23,7 +23,13 @@ import trimesh
 from .errors import SettingsError
 from .rotations import unit
 
-__all__ = ["GraspSet", "GraspSettings", "grasp_distance", "sample_antipodal_candidates", "trim_grasps"]
+__all__ = [
+    "GraspSet",
+    "GraspSettings",
+    "grasp_distance",
+    "sample_antipodal_candidates",
+    "trim_grasps",
+]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -229,7 +235,11 @@ def sample_antipodal_candidates(
     cos1 = -np.sum(n1 * axis, axis=1)
     cos2 = np.sum(n2 * axis, axis=1)
     cone = np.arccos(np.clip(np.minimum(cos1, cos2), -1.0, 1.0))
-    ok = (cone <= np.arctan(finger_friction)) & (width >= max(min_width, 1e-9)) & (width <= max_width)
+    ok = (
+        (cone <= np.arctan(finger_friction))
+        & (width >= max(min_width, 1e-9))
+        & (width <= max_width)
+    )
     if not ok.any():
         return empty
     axis = axis[ok]

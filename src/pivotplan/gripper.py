@@ -149,7 +149,11 @@ class Gripper:
             Box((x_finger, 0.0, z_finger), finger_half),
             Box(
                 (0.0, 0.0, z_palm),
-                (palm_half_x, max(self.palm_width, self.finger_width) / 2.0, self.palm_thickness / 2.0),
+                (
+                    palm_half_x,
+                    max(self.palm_width, self.finger_width) / 2.0,
+                    self.palm_thickness / 2.0,
+                ),
             ),
         )
 
@@ -168,5 +172,7 @@ class Gripper:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(data) - names
         if unknown:
-            raise SettingsError(f"unknown gripper dimensions {sorted(unknown)}; known: {sorted(names)}")
+            raise SettingsError(
+                f"unknown gripper dimensions {sorted(unknown)}; known: {sorted(names)}"
+            )
         return cls(**{k: float(v) for k, v in data.items()})

@@ -83,8 +83,8 @@ class ObjectMesh:
     raw_faces : int
         Number of faces in the file.
     raw_watertight : bool
-        Whether the file's mesh, once coincident vertices are merged, was a closed
-        outward-oriented surface needing no repair.
+        Whether the file's mesh, once coincident vertices are merged, was closed
+        (each edge shared by exactly two faces), whatever its orientation.
     repairs : tuple of str
         Every change made to the mesh or approximation used, in plain words.
     """
@@ -213,7 +213,7 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, settings: MeshSettings) 
         repairs.append(f"merged {n_v - len(mesh.vertices)} duplicate vertices")
     # STL stores every triangle with its own corners: judge the file's mesh after
     # its coincident vertices are merged, before any repair.
-    raw_watertight = bool(mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0)
+    raw_watertight = bool(mesh.is_watertight)
     _remove_bad_faces(mesh, repairs)
     if len(mesh.faces) < 4:
         raise MeshError("the mesh has fewer than 4 non-degenerate triangles; it encloses no volume")
@@ -395,7 +395,9 @@ def _signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
 
 
-def _mass_properties(mesh: trimesh.Trimesh, watertight: bool) -> tuple[float, np.ndarray, float, float]:
+def _mass_properties(
+    mesh: trimesh.Trimesh, watertight: bool
+) -> tuple[float, np.ndarray, float, float]:
     """Volume, centre of mass, share of unresolved rays and centre-of-mass spread.
 
     A closed surface uses the exact divergence-theorem integrals. An open one is

@@ -162,7 +162,7 @@ class ObjectModel:
             "units": self.settings.mesh.units,
             "normalize": self.settings.mesh.normalize,
             "mesh_to_object": self.mesh.mesh_to_object.tolist(),
-            "faces": int(len(self.mesh.faces)),
+            "faces": len(self.mesh.faces),
             "raw_faces": int(self.mesh.raw_faces),
             "watertight": bool(self.mesh.watertight),
             "raw_watertight": bool(self.mesh.raw_watertight),
@@ -170,12 +170,14 @@ class ObjectModel:
             "volume": self.mesh.volume,
             "com": self.mesh.com.tolist(),
             "diagonal": self.mesh.diagonal,
-            "hull_vertices": int(len(self.hull.vertices)),
-            "simplified_hull_vertices": int(len(self.hull.simplified_vertices)),
+            "hull_vertices": len(self.hull.vertices),
+            "simplified_hull_vertices": len(self.hull.simplified_vertices),
             "hausdorff": self.hull.hausdorff,
             "hausdorff_bound": self.hull.hausdorff_bound,
             "placements": len(self.placements),
-            "placement_tipping_deg": [round(float(np.degrees(p.tipping_angle)), 2) for p in self.placements],
+            "placement_tipping_deg": [
+                round(float(np.degrees(p.tipping_angle)), 2) for p in self.placements
+            ],
             "grasps": len(self.grasps),
             "collision_free_fraction": float(free.mean()) if free.size else 0.0,
             "connected_pairs": {
@@ -211,7 +213,9 @@ def _select_grasps(
     batch = 16
     for s in range(0, len(order), batch):
         idx = order[s : s + batch]
-        free = collision_free_angles(collider, candidates.subset(idx), gripper, n_angles=settings.n_angles)
+        free = collision_free_angles(
+            collider, candidates.subset(idx), gripper, n_angles=settings.n_angles
+        )
         for i, row in zip(idx, free, strict=True):
             if row.any() and len(kept) < wanted:
                 kept.append(i)
@@ -260,7 +264,11 @@ def build_model(
         return time.perf_counter()
 
     t = step("hulls")
-    bound = settings.hausdorff if settings.hausdorff is not None else settings.hausdorff_fraction * mesh.diagonal
+    bound = (
+        settings.hausdorff
+        if settings.hausdorff is not None
+        else settings.hausdorff_fraction * mesh.diagonal
+    )
     hull = build_hulls(mesh.vertices, bound)
     timings["hulls"] = time.perf_counter() - t
 

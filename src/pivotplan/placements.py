@@ -162,7 +162,7 @@ def compute_placements(
     """
     size = float(np.linalg.norm(np.ptp(hull_vertices, axis=0)))
     tol = 1e-6 * size if tol is None else tol
-    labels, normals, offsets = merge_coplanar_faces(hull_vertices, hull_faces, tol=tol)
+    _, normals, offsets = merge_coplanar_faces(hull_vertices, hull_faces, tol=tol)
     # The real face in each plane: every hull vertex within the tolerance of it (this
     # also joins groups whose normals differ by rounding but whose vertices agree).
     on_face = hull_vertices @ normals.T >= offsets - tol  # (k, g)
@@ -208,4 +208,10 @@ def compute_placements(
             )
         )
     found.sort(key=lambda p: -p.tipping_angle)
-    return tuple(found)
+    # Nearly coplanar triangles may form two groups for one physical face; keep the
+    # more stable of any two placements whose normals agree to 1e-4 rad.
+    kept: list[Placement] = []
+    for p in found:
+        if all(np.linalg.norm(p.normal_obj - q.normal_obj) > 1e-4 for q in kept):
+            kept.append(p)
+    return tuple(kept)

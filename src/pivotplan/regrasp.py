@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .gripper import Gripper
 from .grasps import GraspSet
+from .gripper import Gripper
 from .placements import Placement
 from .rotations import matrix_from_quaternion
 
@@ -67,9 +67,7 @@ class RegraspGraph:
         """
         if same_angle:
             return np.flatnonzero(self.pair_min_tilt[v, w] <= tilt_limit)
-        return np.flatnonzero(
-            (self.min_tilt[v] <= tilt_limit) & (self.min_tilt[w] <= tilt_limit)
-        )
+        return np.flatnonzero((self.min_tilt[v] <= tilt_limit) & (self.min_tilt[w] <= tilt_limit))
 
     def connectivity(self, tilt_limit: float, *, same_angle: bool = False) -> np.ndarray:
         """Connectivity matrix M, ``(v, v)`` bool: placements sharing a grasp.

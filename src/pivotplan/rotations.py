@@ -17,10 +17,10 @@ __all__ = [
     "check_quaternion",
     "matrix_from_axis_angle",
     "matrix_from_quaternion",
+    "perpendicular",
     "quaternion_angle",
     "quaternion_from_matrix",
     "quaternion_multiply",
-    "perpendicular",
     "rotation_between_vectors",
     "unit",
 ]

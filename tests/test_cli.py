@@ -1,0 +1,106 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from pivotplan.cli import main
+
+from .conftest import needs_dexnet
+
+
+@pytest.fixture
+def box_file(write_mesh):
+    return write_mesh(trimesh.creation.box(extents=[0.08, 0.05, 0.03]), name="box.stl")
+
+
+def test_prepare_json_has_the_documented_keys(box_file, capsys):
+    assert main(["prepare", str(box_file), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in (
+        "object",
+        "faces",
+        "watertight",
+        "hull_vertices",
+        "simplified_hull_vertices",
+        "hausdorff",
+        "hausdorff_bound",
+        "placements",
+        "grasps",
+        "com",
+        "seconds",
+    ):
+        assert key in out
+    assert out["placements"] == 6 and out["watertight"] is True and out["cached"] is False
+    assert main(["prepare", str(box_file), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["cached"] is True
+
+
+def test_prepare_and_info_print_readable_summaries(box_file, capsys):
+    assert main(["prepare", str(box_file)]) == 0
+    text = capsys.readouterr().out
+    assert "placements  6 stable" in text and "Hausdorff" in text
+    assert main(["info", str(box_file)]) == 0
+    text = capsys.readouterr().out
+    assert "|G_v|" in text and "gripper:" in text
+
+
+def test_options_change_the_model(box_file, capsys):
+    assert main(["prepare", str(box_file), "--json", "--hausdorff", "0.0005", "--seed", "7"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["hausdorff_bound"] == 0.0005 and out["seed"] == 7
+    assert main(["prepare", str(box_file), "--json", "--normalize"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["diagonal"] == pytest.approx(np.linalg.norm([1, 5 / 8, 3 / 8]))
+    assert np.array(out["mesh_to_object"])[0, 0] == pytest.approx(1 / 0.08)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["prepare", "/no/such/file.stl"], "not found"),
+        (["prepare", "dexnet:nothing"], "no object 'nothing'"),
+        (["prepare", "BOX", "--units", "m", "--com", "1,2"], "three numbers"),
+        (["prepare", "BOX", "--hausdorff", "lots"], "--hausdorff"),
+        (["prepare", "BOX", "--gripper", "/no/gripper.json"], "--gripper"),
+        (["prepare", "BOX", "--com", "5,5,5"], "outside the object's convex hull"),
+    ],
+)
+def test_bad_input_gives_a_message_and_non_zero_exit(box_file, capsys, argv, message):
+    argv = [str(box_file) if a == "BOX" else a for a in argv]
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse rejects malformed options itself
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_broken_files_through_the_console_script(tmp_path, write_mesh):
+    nan = tmp_path / "nan.obj"
+    nan.write_text("v 0 0 0\nv 1 0 0\nv 0 nan 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
+    mm = write_mesh(trimesh.creation.box(extents=[80, 50, 30]), name="in_mm.stl")
+    garbage = tmp_path / "garbage.stl"
+    garbage.write_bytes(bytes(range(256)) * 4)
+    for path, message in [(nan, "NaN"), (mm, "--units mm"), (garbage, "")]:
+        run = subprocess.run(
+            [sys.executable, "-m", "pivotplan.cli", "prepare", str(path)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert run.returncode == 2, run.stderr
+        assert run.stderr.startswith("error: ") and message in run.stderr
+        assert "Traceback" not in run.stderr
+
+
+@needs_dexnet
+def test_objects_lists_builtins(capsys):
+    assert main(["objects", "dexnet", "--json"]) == 0
+    names = json.loads(capsys.readouterr().out)
+    assert len(names) == 13 and "dexnet:mug" in names
+    assert main(["objects", "ycb"]) == 0
+    assert "ycb:035_power_drill" in capsys.readouterr().out.split()

@@ -1,0 +1,98 @@
+import numpy as np
+import pytest
+import trimesh
+
+from pivotplan.hull import build_hulls
+from pivotplan.mesh import MeshSettings, load_mesh
+from pivotplan.placements import compute_placements
+from pivotplan.rotations import matrix_from_quaternion
+
+from .conftest import DEXNET, needs_dexnet, random_rotation
+
+
+def _placements(mesh, com=None, margin=0.0):
+    h = build_hulls(mesh.vertices, 0.0)
+    c = mesh.center_mass if com is None else np.asarray(com, float)
+    return compute_placements(h.vertices, h.faces, c, margin=margin)
+
+
+def test_cube_has_six_placements():
+    p = _placements(trimesh.creation.box(extents=[1, 1, 1]))
+    assert len(p) == 6
+    normals = np.array([x.normal_obj for x in p])
+    assert np.allclose(np.abs(normals).sum(axis=1), 1)  # each is a face normal
+    assert np.allclose(normals.sum(axis=0), 0)  # and all six occur
+    for x in p:
+        assert len(x.support_obj) == 4  # the two triangles merged into the square
+        assert x.margin == pytest.approx(0.5)
+        assert np.degrees(x.tipping_angle) == pytest.approx(45)
+
+
+def test_regular_icosahedron_has_twenty_placements():
+    assert len(_placements(trimesh.creation.icosahedron())) == 20
+
+
+def test_box_margins_and_tipping_angles_by_hand():
+    p = _placements(trimesh.creation.box(extents=[2.0, 1.0, 0.5]))
+    assert len(p) == 6
+    # Resting on the 2 x 1 face: margin 0.5, centre of mass 0.25 high.
+    flat = [x for x in p if abs(x.normal_obj[2]) > 0.99]
+    assert len(flat) == 2
+    for x in flat:
+        assert x.margin == pytest.approx(0.5) and x.com_height == pytest.approx(0.25)
+        assert x.tipping_angle == pytest.approx(np.arctan2(0.5, 0.25))
+    assert p[0].tipping_angle == pytest.approx(np.arctan2(0.5, 0.25))  # most stable first
+
+
+def test_off_centre_mass_and_margin_remove_placements():
+    cube = trimesh.creation.box(extents=[1, 1, 1])
+    com = [0.45, 0.0, 0.0]
+    p = _placements(cube, com=com)
+    assert len(p) == 6  # still inside every face, by 0.05 on four of them
+    assert sorted(round(x.margin, 6) for x in p) == [0.05] * 4 + [0.5, 0.5]
+    p = _placements(cube, com=com, margin=0.1)
+    assert len(p) == 2
+    assert all(abs(x.normal_obj[0]) == pytest.approx(1) for x in p)
+    assert _placements(cube, com=[0.5, 0, 0]) and len(_placements(cube, com=[0.5, 0, 0])) == 2
+
+
+def test_placement_pose_rests_on_the_table():
+    mesh = trimesh.creation.cone(radius=0.05, height=0.1)
+    for x in _placements(mesh):
+        R = matrix_from_quaternion(x.quat_wxyz)
+        world = mesh.vertices @ R.T + x.position
+        assert world[:, 2].min() == pytest.approx(0, abs=1e-12)
+        assert np.allclose(R @ x.normal_obj, [0, 0, -1])
+        assert np.allclose((x.support_obj @ R.T + x.position)[:, 2], 0, atol=1e-12)
+        c = R @ mesh.center_mass + x.position
+        assert np.allclose(c[:2], 0) and c[2] == pytest.approx(x.com_height)
+
+
+def test_placements_are_rotation_invariant(rng):
+    mesh = trimesh.creation.annulus(r_min=0.02, r_max=0.05, height=0.03, sections=12)
+    base = _placements(mesh)
+    for _ in range(3):
+        R = random_rotation(rng)
+        rot = trimesh.Trimesh(mesh.vertices @ R.T, mesh.faces)
+        p = _placements(rot)
+        assert len(p) == len(base)
+        assert [x.tipping_angle for x in p] == pytest.approx([x.tipping_angle for x in base])
+        ours = np.array([x.normal_obj for x in p])
+        for x in base:  # the same facets, turned with the object
+            assert np.min(np.linalg.norm(ours - R @ x.normal_obj, axis=1)) < 1e-9
+
+
+@needs_dexnet
+@pytest.mark.parametrize("name", ["bar_clamp", "mug", "endstop_holder"])
+def test_agrees_with_trimesh_stable_poses(name):
+    m = load_mesh(DEXNET / f"{name}.stl", MeshSettings(units="mm"))
+    h = build_hulls(m.vertices, 0.0)
+    ours = compute_placements(h.vertices, h.faces, m.com, margin=0.0)
+    transforms, _ = trimesh.poses.compute_stable_poses(m.trimesh(), center_mass=m.com)
+    theirs = np.array([np.linalg.inv(T)[:3, :3] @ [0, 0, -1] for T in transforms])
+    assert len(ours) >= 1
+    ours_n = np.array([x.normal_obj for x in ours])
+    # Every facet of ours is stable for trimesh too, and vice versa.
+    assert all(np.min(np.linalg.norm(theirs - n, axis=1)) < 1e-4 for n in ours_n)
+    assert all(np.min(np.linalg.norm(ours_n - n, axis=1)) < 1e-4 for n in theirs)
+    assert len(ours) == len(theirs)

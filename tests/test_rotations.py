@@ -1,0 +1,70 @@
+import numpy as np
+import pytest
+
+from pivotplan.rotations import (
+    check_quaternion,
+    matrix_from_axis_angle,
+    matrix_from_quaternion,
+    quaternion_angle,
+    quaternion_from_matrix,
+    quaternion_multiply,
+    rotation_between_vectors,
+)
+
+from .conftest import random_rotation
+
+
+def test_hamilton_product_rule():
+    i, j, k = np.eye(4)[1], np.eye(4)[2], np.eye(4)[3]
+    assert np.allclose(quaternion_multiply(i, j), k)
+    assert np.allclose(quaternion_multiply(j, i), -k)
+    assert np.allclose(quaternion_multiply(i, i), [-1, 0, 0, 0])
+
+
+def test_product_matches_matrix_product(rng):
+    for _ in range(20):
+        qa, qb = (quaternion_from_matrix(random_rotation(rng)) for _ in range(2))
+        R = matrix_from_quaternion(quaternion_multiply(qa, qb))
+        assert np.allclose(R, matrix_from_quaternion(qa) @ matrix_from_quaternion(qb))
+
+
+def test_scalar_first_convention():
+    # 90 degrees about z: w = cos 45, z = sin 45.
+    q = np.array([np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])
+    assert np.allclose(matrix_from_quaternion(q) @ [1, 0, 0], [0, 1, 0])
+
+
+def test_matrix_quaternion_round_trip_and_sign(rng):
+    for _ in range(20):
+        R = random_rotation(rng)
+        q = quaternion_from_matrix(R)
+        assert q[0] >= 0
+        assert np.allclose(matrix_from_quaternion(q), R)
+        assert np.allclose(matrix_from_quaternion(-q), R)
+        assert quaternion_angle(q, -q) == pytest.approx(0, abs=1e-7)
+
+
+def test_axis_angle_and_vector_alignment(rng):
+    R = matrix_from_axis_angle([0, 0, 1], np.pi / 2)
+    assert np.allclose(R @ [1, 0, 0], [0, 1, 0])
+    for _ in range(20):
+        a, b = rng.normal(size=(2, 3))
+        a /= np.linalg.norm(a)
+        b /= np.linalg.norm(b)
+        R = rotation_between_vectors(a, b)
+        assert np.allclose(R @ a, b)
+        assert np.allclose(R.T @ R, np.eye(3))
+    for a in np.eye(3):
+        R = rotation_between_vectors(a, -a)  # antiparallel: a half turn
+        assert np.allclose(R @ a, -a)
+        assert np.linalg.det(R) == pytest.approx(1)
+
+
+def test_check_quaternion_refuses_bad_input():
+    with pytest.raises(ValueError, match="4 components"):
+        check_quaternion([1, 0, 0])
+    with pytest.raises(ValueError, match="non-finite"):
+        check_quaternion([np.nan, 0, 0, 1])
+    with pytest.raises(ValueError, match="zero norm"):
+        check_quaternion([0, 0, 0, 0])
+    assert np.allclose(check_quaternion([2, 0, 0, 0]), [1, 0, 0, 0])
