@@ -49,7 +49,8 @@ def main() -> None:
 
     header = (
         "| object | faces | watertight | hull verts | simplified | Hausdorff (% diag) | bound | "
-        "placements | grasps | free angles | load+clean s | build s | total s | cache MB | cache load ms |"
+        "placements | grasps | free angles | load+clean s | build s | total s | cache MB | "
+        "cache load ms |"
     )
     print(header)
     print("|" + "|".join("---" for _ in range(15)) + "|")
@@ -78,7 +79,8 @@ def main() -> None:
             totals.append(total)
             d = m.mesh.diagonal
             print(
-                f"| {path.stem} | {m.mesh.raw_faces} | {'yes' if m.mesh.raw_watertight else 'no'} | "
+                f"| {path.stem} | {m.mesh.raw_faces} | "
+                f"{'yes' if m.mesh.raw_watertight else 'no'} | "
                 f"{len(m.hull.vertices)} | {len(m.hull.simplified_vertices)} | "
                 f"{100 * m.hull.hausdorff / d:.3f} | {100 * m.hull.hausdorff_bound / d:.2f} | "
                 f"{len(m.placements)} | {len(m.grasps)} | {m.collision_free.mean():.0%} | "

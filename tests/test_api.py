@@ -10,6 +10,8 @@ from pivotplan.cache import ModelCache, cache_key
 from pivotplan.errors import ModelError, ObjectNotFoundError
 from pivotplan.gripper import Gripper
 
+from .conftest import needs_dexnet
+
 
 @pytest.fixture
 def part(write_mesh):
@@ -131,9 +133,15 @@ def test_unwritable_cache_is_a_clear_error(part, tmp_path):
         pivotplan.prepare(part, cache=blocker / "sub")
 
 
-def test_missing_object_and_misspelt_builtin():
+def test_missing_object():
     with pytest.raises(ObjectNotFoundError, match="not found"):
         pivotplan.prepare("/no/such/mesh.stl")
+    with pytest.raises(ObjectNotFoundError, match="did you mean ycb:035_power_drill"):
+        pivotplan.prepare("ycb:035_power_dril")
+
+
+@needs_dexnet
+def test_misspelt_builtin():
     with pytest.raises(ObjectNotFoundError, match="did you mean dexnet:mug"):
         pivotplan.prepare("dexnet:mugg")
 

@@ -61,7 +61,7 @@ def test_options_change_the_model(box_file, capsys):
     "argv, message",
     [
         (["prepare", "/no/such/file.stl"], "not found"),
-        (["prepare", "dexnet:nothing"], "no object 'nothing'"),
+        (["prepare", "ycb:nothing"], "no object 'nothing'"),
         (["prepare", "BOX", "--units", "m", "--com", "1,2"], "three numbers"),
         (["prepare", "BOX", "--hausdorff", "lots"], "--hausdorff"),
         (["prepare", "BOX", "--gripper", "/no/gripper.json"], "--gripper"),

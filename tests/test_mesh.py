@@ -143,3 +143,11 @@ def test_real_meshes_inverted_and_open(name):
         assert m.watertight and any("inverted" in r for r in m.repairs)
     else:  # not watertight: accepted with a note saying the mass is approximated
         assert not m.raw_watertight and any("not watertight" in r for r in m.repairs)
+
+
+@pytest.mark.parametrize("suffix", [".stl", ".obj", ".ply", ".off", ".glb"])
+def test_every_supported_file_format_loads(write_mesh, suffix):
+    box = trimesh.creation.box(extents=[0.05, 0.04, 0.03])
+    m = load_mesh(write_mesh(box, name=f"box{suffix}"))
+    assert m.volume == pytest.approx(0.05 * 0.04 * 0.03)
+    assert m.watertight
