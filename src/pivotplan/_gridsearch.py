@@ -1,0 +1,246 @@
+"""Compiled kernels of the pivoting planner's middle level (numba).
+
+The object/gripper angle grid of Fig. 4 is searched by dynamic programming over
+object-angle columns: a column's cells are gripper angles (rows). Moving to the
+next column keeps the row, or changes it by one (pivoting: both columns stable),
+or must change it by the direction of travel (a rolling zone: the gripper turns
+with the object). Within a stable column the gripper may turn with the object
+still (pivoting in place). The cost is the gripper rotation in degrees; the goal
+is the row where the relative angle equals the final one, from which the stage-2
+rolling (SLERP to the final pose) must also be feasible.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_INF = np.inf
+
+
+@njit(cache=True)
+def _rotate_axis_angle(axis, angle, out):
+    x, y, z = axis[0], axis[1], axis[2]
+    c = math.cos(angle)
+    s = math.sin(angle)
+    t = 1.0 - c
+    out[0, 0] = c + x * x * t
+    out[0, 1] = x * y * t - z * s
+    out[0, 2] = x * z * t + y * s
+    out[1, 0] = y * x * t + z * s
+    out[1, 1] = c + y * y * t
+    out[1, 2] = y * z * t - x * s
+    out[2, 0] = z * x * t - y * s
+    out[2, 1] = z * y * t + x * s
+    out[2, 2] = c + z * z * t
+
+
+@njit(cache=True)
+def relative_axis_angle(R_a, R_b):
+    """Axis and angle of ``R_b @ R_a.T`` (angle in [0, pi])."""
+    M = R_b @ R_a.T
+    tr = M[0, 0] + M[1, 1] + M[2, 2]
+    c = min(1.0, max(-1.0, (tr - 1.0) / 2.0))
+    angle = math.acos(c)
+    axis = np.empty(3)
+    axis[0] = M[2, 1] - M[1, 2]
+    axis[1] = M[0, 2] - M[2, 0]
+    axis[2] = M[1, 0] - M[0, 1]
+    n = math.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
+    if angle < 1e-12:
+        axis[0], axis[1], axis[2] = 1.0, 0.0, 0.0
+        return axis, 0.0
+    if n > 1e-6:
+        return axis / n, angle
+    # Near a half turn: the axis is the column of M + I with the largest norm.
+    best = 0
+    bestn = -1.0
+    for k in range(3):
+        v0 = M[0, k] + (1.0 if k == 0 else 0.0)
+        v1 = M[1, k] + (1.0 if k == 1 else 0.0)
+        v2 = M[2, k] + (1.0 if k == 2 else 0.0)
+        nn = v0 * v0 + v1 * v1 + v2 * v2
+        if nn > bestn:
+            bestn = nn
+            best = k
+    axis[0] = M[0, best] + (1.0 if best == 0 else 0.0)
+    axis[1] = M[1, best] + (1.0 if best == 1 else 0.0)
+    axis[2] = M[2, best] + (1.0 if best == 2 else 0.0)
+    return axis / math.sqrt(bestn), angle
+
+
+@njit(cache=True)
+def rolling_feasible(R_a, R_f, F_f, hull, corners, center, cos_tilt, clearance, z_min, z_max, step):
+    """Whether rolling from R_a to R_f (gripper fixed on the object by F_f) keeps the
+    gripper within the tilt limit, above the table and within the workspace height,
+    checked at steps of at most ``step`` radians. Returns (code, angle): code 0 ok,
+    1 tilt, 2 table, 3 workspace height."""
+    axis, angle = relative_axis_angle(R_a, R_f)
+    n = max(1, int(math.ceil(angle / step - 1e-9)))
+    Rk = np.empty((3, 3))
+    for k in range(n + 1):
+        _rotate_axis_angle(axis, angle * k / n, Rk)
+        R = Rk @ R_a
+        G = R @ F_f
+        if -G[2, 2] < cos_tilt - 1e-12:
+            return 1, angle
+        zc = R[2, 0] * center[0] + R[2, 1] * center[1] + R[2, 2] * center[2]
+        zmin_obj = _INF
+        for v in range(hull.shape[0]):
+            zv = R[2, 0] * hull[v, 0] + R[2, 1] * hull[v, 1] + R[2, 2] * hull[v, 2]
+            if zv < zmin_obj:
+                zmin_obj = zv
+        h = zc - zmin_obj
+        low = _INF
+        for c in range(corners.shape[0]):
+            zz = G[2, 0] * corners[c, 0] + G[2, 1] * corners[c, 1] + G[2, 2] * corners[c, 2]
+            if zz < low:
+                low = zz
+        if h + low < clearance - 1e-12:
+            return 2, angle
+        if h < z_min - 1e-12 or h > z_max + 1e-12:
+            return 3, angle
+    return 0, angle
+
+
+@njit(cache=True)
+def _relax(c, feasible):
+    n = c.shape[0]
+    for i in range(1, n):
+        if feasible[i] and feasible[i - 1] and c[i - 1] + 1.0 < c[i]:
+            c[i] = c[i - 1] + 1.0
+    for i in range(n - 2, -1, -1):
+        if feasible[i] and feasible[i + 1] and c[i + 1] + 1.0 < c[i]:
+            c[i] = c[i + 1] + 1.0
+
+
+@njit(cache=True)
+def grid_search(
+    feasible,
+    stable,
+    d,
+    i0,
+    delta,
+    exact_goal,
+    R_col,
+    R_f,
+    F_f,
+    hull,
+    corners,
+    center,
+    cos_tilt,
+    clearance,
+    z_min,
+    z_max,
+    step,
+    bound,
+    row0,
+):
+    """Least-gripper-rotation path on the grid, one direction of object rotation.
+
+    Parameters
+    ----------
+    feasible : (J+1, n) bool
+        Usable cells; row i is the gripper turned by ``i - row0`` degrees from the start.
+    stable : (J+1,) bool
+        Pivoting is stable in the column.
+    d : int
+        Direction of object rotation, +1 or -1.
+    i0 : int
+        Start row.
+    delta : float
+        Final minus start relative angle, degrees.
+    exact_goal : bool
+        Whether ``delta`` is a whole number of degrees.
+    R_col : (J+1, 3, 3) float
+        Object rotation per column.
+    R_f, F_f : (3, 3) float
+        Final object rotation and final gripper-to-object rotation.
+    hull, corners, center : arrays
+        Real hull vertices (object frame), gripper box corners (gripper frame),
+        grasp centre (object frame).
+    cos_tilt, clearance, z_min, z_max, step : float
+    bound : float
+        Cost of the best path found so far (prunes).
+    row0 : int
+        Row of the start gripper angle.
+
+    Returns
+    -------
+    best : float
+        Total cost (gripper rotation, stage 2 included) or inf.
+    j_goal, r_goal : int
+    goal_psi : float
+    pre, post : (J+1, 360) float
+        Cost tables (before and after turning within columns), for backtracking.
+    reached, stage2_code : int
+        Goal cells reached, and the last stage-2 failure code.
+    """
+    J1, nr = feasible.shape
+    pre = np.full((J1, nr), _INF)
+    post = np.full((J1, nr), _INF)
+    best = bound
+    j_goal = -1
+    r_goal = -1
+    goal_psi = 0.0
+    reached = 0
+    code2 = 0
+    c = np.full(nr, _INF)
+    if not feasible[0, i0]:
+        return _INF, -1, -1, 0.0, pre, post, 0, 0
+    c[i0] = 0.0
+    t = np.empty(nr)
+    for j in range(J1):
+        if j > 0:
+            if stable[j - 1] and stable[j]:
+                for i in range(nr):
+                    v = c[i]
+                    if i > 0 and c[i - 1] + 1.0 < v:
+                        v = c[i - 1] + 1.0
+                    if i < nr - 1 and c[i + 1] + 1.0 < v:
+                        v = c[i + 1] + 1.0
+                    t[i] = v
+            else:
+                for i in range(nr):
+                    k = i - d
+                    t[i] = c[k] + 1.0 if 0 <= k < nr else _INF
+            for i in range(nr):
+                if not feasible[j, i]:
+                    t[i] = _INF
+                c[i] = t[i]
+        for i in range(nr):
+            pre[j, i] = c[i]
+        if stable[j]:
+            _relax(c, feasible[j])
+        cmin = _INF
+        for i in range(nr):
+            post[j, i] = c[i]
+            if c[i] < cmin:
+                cmin = c[i]
+        if cmin >= best:
+            break
+        g = (delta + d * j + 180.0) % 360.0 - 180.0
+        r = int(round(g)) + row0
+        if r < 0 or r >= nr or c[r] == _INF:
+            continue
+        if (not exact_goal) and (not stable[j]):
+            continue
+        total0 = c[r] + abs(g - (r - row0))
+        if total0 >= best:
+            continue
+        reached += 1
+        code, angle = rolling_feasible(
+            R_col[j], R_f, F_f, hull, corners, center, cos_tilt, clearance, z_min, z_max, step
+        )
+        if code != 0:
+            code2 = code
+            continue
+        total = total0 + angle * 180.0 / math.pi
+        if total < best:
+            best = total
+            j_goal = j
+            r_goal = r
+            goal_psi = g
+    return best, j_goal, r_goal, goal_psi, pre, post, reached, code2

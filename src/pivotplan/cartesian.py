@@ -1,0 +1,155 @@
+"""Top level of the planner: gripper and object translations along a held segment.
+
+Rotations are given; positions follow from the contact with the table. In pivot
+and roll motions the object keeps touching the table (its real lowest point at
+z = 0). Where Theorem 2 says the contact cannot slide, the contact point stays
+put (the object turns about it); where sliding is possible, the gripper also
+moves towards the workspace centre, as the paper does. In carry motions the
+object is lifted clear of the table.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mechanics import contact_sets, pivot_plane, sliding_possible
+
+__all__ = ["Placed", "place_on_table", "place_carry"]
+
+
+@dataclass(frozen=True, eq=False)
+class Placed:
+    """Positions of a held segment, or why it leaves the workspace."""
+
+    object_pos: np.ndarray | None  # (n, 3)
+    gripper_pos: np.ndarray | None  # (n, 3)
+    reason: str | None = None
+
+
+def _lowest(R: np.ndarray, hull: np.ndarray):
+    """Lowest hull vertex (object frame) and its world z offset, for rotations (n, 3, 3)."""
+    z = R[:, 2, :] @ hull.T  # (n, v)
+    k = np.argmin(z, axis=1)
+    return hull[k], z[np.arange(len(R)), k]
+
+
+def place_on_table(
+    ctx,
+    gf,
+    R_obj: np.ndarray,
+    modes: tuple[str, ...],
+    start_xy: np.ndarray,
+    *,
+    workspace_min: np.ndarray,
+    workspace_max: np.ndarray,
+    friction: float,
+    hausdorff: float,
+    robust: bool,
+    slide_step: float,
+) -> Placed:
+    """Object and gripper positions for pivot/roll states resting on the table.
+
+    Parameters
+    ----------
+    R_obj : (n, 3, 3) float
+        Object-to-world rotations.
+    modes : tuple of str
+    start_xy : (2,) float
+        Gripper xy at state 0.
+    slide_step : float
+        Largest gripper move towards the workspace centre per sliding state, metres.
+    """
+    hull = ctx.hull_vertices
+    n = len(R_obj)
+    contact, z_off = _lowest(R_obj, hull)
+    t = np.zeros((n, 3))
+    m = gf.center
+    t[0, :2] = start_xy - (R_obj[0] @ m)[:2]
+    t[0, 2] = -z_off[0]
+    centre = (workspace_min[:2] + workspace_max[:2]) / 2.0
+    slide = np.zeros(n, dtype=bool)
+    pivot = np.array([md == "pivot" for md in modes])
+    if pivot.any():
+        idx = np.flatnonzero(pivot)
+        axes = R_obj[idx] @ gf.x_obj
+        # Pivot runs keep the grasp axis fixed: group the states by axis.
+        _, group = np.unique(np.round(axes, 9), axis=0, return_inverse=True)
+        for gid in np.unique(group):
+            sel = idx[group.ravel() == gid]
+            plane = pivot_plane(R_obj[sel[0]] @ gf.x_obj)
+            verts = ctx.simplified_vertices @ R_obj[sel].transpose(0, 2, 1)
+            cs = contact_sets(verts, plane, hausdorff, robust=robust)
+            q = R_obj[sel] @ m
+            slide[sel] = sliding_possible(q @ plane.x, q @ plane.y, cs, friction, plane)
+    for k in range(1, n):
+        # The contact vertex of the previous state stays where it is on the table...
+        w = R_obj[k - 1] @ contact[k - 1] + t[k - 1]
+        t[k] = w - R_obj[k] @ contact[k - 1]
+        t[k, 2] = -z_off[k]  # ...and the (possibly new) lowest point touches z = 0.
+        if slide[k]:
+            g_xy = (R_obj[k] @ m + t[k])[:2]
+            to_c = centre - g_xy
+            dist = float(np.linalg.norm(to_c))
+            if dist > 1e-12:
+                t[k, :2] += to_c * min(1.0, slide_step / dist)
+    gripper = np.einsum("nij,j->ni", R_obj, m) + t
+    out = np.any((gripper < workspace_min - 1e-9) | (gripper > workspace_max + 1e-9), axis=1)
+    if out.any():
+        k = int(np.argmax(out))
+        return Placed(
+            None,
+            None,
+            f"Cartesian planning: the gripper leaves the workspace box at step {k} "
+            f"(at {np.round(gripper[k], 4).tolist()})",
+        )
+    return Placed(t, gripper)
+
+
+def place_carry(
+    ctx,
+    gf,
+    R_obj: np.ndarray,
+    R_grp: np.ndarray,
+    start_xy: np.ndarray,
+    *,
+    workspace_min: np.ndarray,
+    workspace_max: np.ndarray,
+    lift_clearance: float,
+    table_clearance: float,
+) -> tuple[Placed, np.ndarray]:
+    """Positions for pick-and-place: rest, lift, turn in the air at one height, lower.
+
+    Returns
+    -------
+    Placed
+        For the states ``[start on table, R_obj... (lifted), end on table]``.
+    index : (n + 2,) int
+        Which input rotation each output state uses.
+    """
+    hull = ctx.hull_vertices
+    m = gf.center
+    rel = hull - m  # hull relative to the grasp midpoint
+    low_obj = np.einsum("nj,vj->nv", R_obj[:, 2, :], rel).min(axis=1)  # object below gripper
+    low_box = (R_grp @ gf.corners.T)[:, 2, :].min(axis=1)
+    height_rest = -low_obj  # gripper height when the object touches the table
+    need = np.maximum(-low_obj + lift_clearance, -low_box + table_clearance + lift_clearance)
+    h_air = float(need.max())
+    h_air = max(h_air, float(height_rest[0]), float(height_rest[-1]))
+    idx = np.concatenate([[0], np.arange(len(R_obj)), [len(R_obj) - 1]])
+    z = np.concatenate([[height_rest[0]], np.full(len(R_obj), h_air), [height_rest[-1]]])
+    gripper = np.column_stack([np.tile(start_xy, (len(idx), 1)), z])
+    obj = gripper - np.einsum("nij,j->ni", R_obj[idx], m)
+    out = np.any((gripper < workspace_min - 1e-9) | (gripper > workspace_max + 1e-9), axis=1)
+    if out.any():
+        return (
+            Placed(
+                None,
+                None,
+                f"Cartesian planning: lifting needs the gripper at z = {h_air:.3g} m, "
+                "outside the workspace box",
+            ),
+            idx,
+        )
+    return Placed(obj, gripper), idx

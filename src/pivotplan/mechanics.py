@@ -1,0 +1,161 @@
+"""Quasi-static mechanics of pivoting on the table (Sec. IV-A) and its robust form (IV-C).
+
+Pivoting is analysed in the plane perpendicular to the grasp axis n. In that
+plane ``x`` is the horizontal direction ``x_p = unit(n x Z)`` and ``y`` the
+projection of the world vertical, ``y_p = unit(Z - (Z.n) n)``; gravity acts along
+``-y`` scaled by ``s = |n x Z|`` (1 for a horizontal axis). Points are O (contact
+with the table), C (centre of mass) and Q (the grasp axis, a point in the plane).
+
+* Theorem 1 (condition (3)): pivoting is stable when ``(Q_x - C_x)(Q_x - O_x) > 0``,
+  i.e. Q is not between O and C along x.
+* Theorem 2: under (3) the contact can slide when Q lies outside the friction cone
+  at O; inside it, O can only move towards Q.
+* Theorem 3: with a simplified hull P^ at Hausdorff distance d_H, the real contact
+  lies in the balls of radius d_H about the vertices of P^ within 2 d_H of its
+  lowest point. Every condition on O is checked against that whole set.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "ContactSet",
+    "PivotPlane",
+    "contact_sets",
+    "pivot_plane",
+    "sliding_possible",
+    "stable_pivot",
+]
+
+_Z = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class PivotPlane:
+    """Frame of the pivoting plane for a grasp axis (world frame).
+
+    Attributes
+    ----------
+    x : (3,) float
+        Horizontal in-plane direction ``unit(n x Z)``.
+    y : (3,) float
+        In-plane up direction ``unit(Z - (Z.n) n)``.
+    s : float
+        ``|n x Z|``: the share of gravity acting in the plane (0 for a vertical axis).
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    s: float
+
+
+def pivot_plane(axis_world: np.ndarray) -> PivotPlane:
+    """The pivoting plane of a unit grasp axis ``(3,)`` in the world."""
+    n = np.asarray(axis_world, dtype=float)
+    c = np.cross(n, _Z)
+    s = float(np.linalg.norm(c))
+    if s < 1e-9:
+        return PivotPlane(np.array([1.0, 0, 0]), np.array([0.0, 1.0, 0]), 0.0)
+    y = _Z - (_Z @ n) * n
+    return PivotPlane(c / s, y / np.linalg.norm(y), s)
+
+
+@dataclass(frozen=True, eq=False)
+class ContactSet:
+    """Where the object may touch the table, in pivot-plane coordinates, per pose.
+
+    Attributes
+    ----------
+    x_lo, x_hi : (k,) float
+        Range of the contact's x coordinate.
+    y_lo : (k,) float
+        Lowest in-plane y of a possible contact (for the friction cone test).
+    """
+
+    x_lo: np.ndarray
+    x_hi: np.ndarray
+    y_lo: np.ndarray
+
+
+def contact_sets(
+    vertices_world: np.ndarray, plane: PivotPlane, hausdorff: float, *, robust: bool = True
+) -> ContactSet:
+    """Possible contacts of the object with the table for many poses (Theorem 3).
+
+    Parameters
+    ----------
+    vertices_world : (k, v, 3) float
+        Vertices of the simplified hull P^ for k object rotations (world frame,
+        any common translation).
+    plane : PivotPlane
+    hausdorff : float
+        d_H between P and P^, metres.
+    robust : bool
+        False uses the lowest vertices of P^ only (within a numerical tolerance), the
+        non-robust planner of the paper, for comparison.
+    """
+    z = vertices_world[..., 2]
+    a = z.min(axis=1, keepdims=True)
+    band = 2.0 * hausdorff if robust else 1e-9 * (1.0 + np.abs(a))
+    low = z <= a + band
+    px = vertices_world @ plane.x
+    py = vertices_world @ plane.y
+    r = hausdorff if robust else 0.0
+    x_lo = np.where(low, px, np.inf).min(axis=1) - r
+    x_hi = np.where(low, px, -np.inf).max(axis=1) + r
+    y_lo = np.where(low, py, np.inf).min(axis=1) - r
+    return ContactSet(x_lo, x_hi, y_lo)
+
+
+def stable_pivot(
+    q_x: np.ndarray,
+    c_x: np.ndarray,
+    contacts: ContactSet,
+    *,
+    com_margin: float = 0.0,
+    grasp_margin: float = 0.0,
+) -> np.ndarray:
+    """Condition (3) for every possible contact, centre of mass and grasp point.
+
+    Parameters
+    ----------
+    q_x, c_x : (k,) float
+        x of the grasp axis and of the centre of mass in the pivot plane.
+    contacts : ContactSet
+    com_margin, grasp_margin : float
+        Uncertainty radii of the centre of mass and the grasp position, metres.
+
+    Returns
+    -------
+    (k,) bool
+        True where Q lies strictly on one side of both O and C, for all O, C, Q in
+        their sets: ``Q_x > max(C_x, O_x)`` or ``Q_x < min(C_x, O_x)``.
+    """
+    right = q_x - grasp_margin > np.maximum(c_x + com_margin, contacts.x_hi)
+    left = q_x + grasp_margin < np.minimum(c_x - com_margin, contacts.x_lo)
+    return right | left
+
+
+def sliding_possible(
+    q_x: np.ndarray, q_y: np.ndarray, contacts: ContactSet, friction: float, plane: PivotPlane
+) -> np.ndarray:
+    """Theorem 2: whether the contact can slide, for every possible contact.
+
+    The friction cone at O, cut by the pivot plane, has half-angle ``alpha`` with
+    ``tan(alpha)^2 = mu^2 s^2 - (1 - s^2)`` about the in-plane up direction (for a
+    horizontal axis, ``tan(alpha) = mu``). Sliding is possible when Q is outside
+    that cone for every O in the contact set.
+
+    Returns
+    -------
+    (k,) bool
+    """
+    t2 = friction**2 * plane.s**2 - (1.0 - plane.s**2)
+    if t2 <= 0:  # the cone does not reach the plane: nothing in the plane can stick
+        return np.ones(np.shape(q_x), dtype=bool)
+    tan_a = np.sqrt(t2)
+    dx = np.maximum(np.maximum(contacts.x_lo - q_x, q_x - contacts.x_hi), 0.0)
+    return dx > tan_a * np.maximum(q_y - contacts.y_lo, 0.0)

@@ -1,0 +1,481 @@
+"""One-grasp planners: pivoting with compliant rolling (Sec. IV-B) and pick-and-place.
+
+Pivoting (``plan_pivoting``) has two stages. Stage 1, *regrasping*: the grasp axis
+stays fixed in the world and the object turns about it (object angle phi) while
+the gripper turns about it too (gripper angle psi), until the object-gripper
+relative angle ``theta = theta_start + psi - phi`` is the final one. Stage 2,
+*reorienting*: a firm grasp rolls the object along the SLERP to its final pose.
+
+The three levels of the paper run bottom up:
+
+* bottom -- object rotation (Algorithm 1): for every object angle, 1 degree apart in
+  both directions, is pivoting stable there (robust Theorem 1) and does the gripper
+  stay within the workspace height;
+* middle -- gripper rotation, in the phi/psi plane of Fig. 4: a cell is usable when
+  the gripper is within the tilt band, clear of the object (the collision-free angle
+  table) and of the table. Between stable columns the path may move in psi freely
+  (pivoting); through unstable columns (rolling zones) it must keep psi - phi
+  fixed. Instead of the paper's greedy heuristic, a dynamic programme over the whole
+  1-degree grid finds the path with the least gripper rotation (stage 2 included)
+  whenever a path exists on the grid;
+* top -- Cartesian: gripper translations step by step (see :mod:`pivotplan.cartesian`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mechanics import contact_sets, pivot_plane, stable_pivot
+from .rotations import matrix_from_axis_angle
+
+__all__ = ["GraspFrame", "Motion", "OneGraspResult", "plan_pick_and_place", "plan_pivoting"]
+
+_DEG = np.pi / 180.0
+_BIG = 1e9
+
+
+@dataclass(frozen=True, eq=False)
+class GraspFrame:
+    """A grasp as the planner uses it, with the contact order of the plan.
+
+    Attributes
+    ----------
+    key : str
+        Grasp id in plan files.
+    index : int or None
+        Index into the model's grasps (None for a grasp not in the model).
+    p1, p2 : (3,) float
+        Contacts, object frame; the gripper x axis runs p1 -> p2.
+    reference, side : (3,) float
+        The model grasp's gripper z at angle 0 and ``axis x reference``.
+    free : (360,) bool
+        Collision-free gripper angles (degrees, about the model grasp's axis).
+    corners : (24, 3) float
+        Corners of the three gripper boxes, gripper frame.
+    boxes : tuple of dict
+        The boxes in plan-file form.
+    """
+
+    key: str
+    index: int | None
+    p1: np.ndarray
+    p2: np.ndarray
+    reference: np.ndarray
+    side: np.ndarray
+    free: np.ndarray
+    corners: np.ndarray
+    boxes: tuple
+
+    @property
+    def center(self) -> np.ndarray:
+        return (self.p1 + self.p2) / 2.0
+
+    @property
+    def x_obj(self) -> np.ndarray:
+        d = self.p2 - self.p1
+        return d / np.linalg.norm(d)
+
+    def rotation(self, theta: np.ndarray) -> np.ndarray:
+        """Gripper-to-object rotations at relative angles ``theta`` (radians), ``(n, 3, 3)``."""
+        t = np.atleast_1d(np.asarray(theta, dtype=float))[:, None]
+        z = np.cos(t) * self.reference + np.sin(t) * self.side
+        x = np.broadcast_to(self.x_obj, z.shape)
+        y = np.cross(z, x)
+        return np.stack([x, y, z], axis=2)
+
+    def angle(self, R_grp2obj: np.ndarray) -> float:
+        """Relative angle (radians) of a gripper-to-object rotation on this grasp."""
+        z = R_grp2obj[:, 2]
+        return float(np.arctan2(z @ self.side, z @ self.reference))
+
+    def free_at(self, theta_deg: np.ndarray) -> np.ndarray:
+        """Collision-free lookup at angles in degrees; between table entries both
+        neighbours must be free (conservative)."""
+        t = np.mod(np.asarray(theta_deg, dtype=float), 360.0)
+        r = np.rint(t)
+        exact = np.abs(t - r) < 1e-6
+        lo = np.floor(t).astype(int) % 360
+        hi = np.ceil(t).astype(int) % 360
+        return np.where(exact, self.free[r.astype(int) % 360], self.free[lo] & self.free[hi])
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """Object and gripper rotations along one held segment, and the mode of each.
+
+    ``modes[k]`` is the mode of the motion arriving at state k (state 0: leaving it).
+    """
+
+    R_obj: np.ndarray  # (n, 3, 3) object-to-world
+    R_grp: np.ndarray  # (n, 3, 3) gripper-to-world
+    modes: tuple[str, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class OneGraspResult:
+    """A one-grasp plan or the reason there is none."""
+
+    motion: Motion | None
+    reason: str | None = None
+    level: str | None = None
+    gripper_rotation_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The geometric limits a one-grasp plan must respect (world frame, metres)."""
+
+    tilt: float  # radians
+    z_min: float
+    z_max: float
+    table_clearance: float
+    friction: float
+    hausdorff: float
+    robust: bool
+    com_margin: float
+    grasp_margin: float
+    min_gravity_share: float
+    max_turn_deg: int
+
+
+def tilt_of(R_grp: np.ndarray) -> np.ndarray:
+    """Tilt (radians) of gripper-to-world rotations ``(n, 3, 3)``: angle of z from -Z."""
+    return np.arccos(np.clip(-R_grp[..., 2, 2], -1.0, 1.0))
+
+
+def rolling_motion(R_a: np.ndarray, R_b: np.ndarray, F: np.ndarray, *, step: float = _DEG):
+    """Object rotations from R_a to R_b by SLERP (steps at most ``step``), gripper following.
+
+    Returns
+    -------
+    R_obj : (n, 3, 3)
+    R_grp : (n, 3, 3)
+        ``R_obj @ F`` with F the fixed gripper-to-object rotation.
+    angle : float
+        Rotation angle, radians.
+    """
+    from ._gridsearch import relative_axis_angle
+
+    axis, angle = relative_axis_angle(np.ascontiguousarray(R_a), np.ascontiguousarray(R_b))
+    n = max(1, int(np.ceil(angle / step - 1e-9)))
+    if angle < 1e-12:
+        R = np.stack([R_a, R_b])
+    else:
+        R = matrix_from_axis_angle(axis, np.linspace(0.0, angle, n + 1)) @ R_a
+        R[-1] = R_b
+    return R, R @ F, angle
+
+
+def _held_ok(ctx, gf: GraspFrame, R_obj: np.ndarray, R_grp: np.ndarray, lim: Limits):
+    """Tilt, table clearance and workspace height of held states; per-state bools and why."""
+    tilt_ok = tilt_of(R_grp) <= lim.tilt + 1e-9
+    h = _gripper_height(ctx, gf, R_obj)
+    low = (R_grp @ gf.corners.T)[:, 2, :].min(axis=1)
+    clear_ok = h + low >= lim.table_clearance - 1e-12
+    ws_ok = (h >= lim.z_min - 1e-12) & (h <= lim.z_max + 1e-12)
+    return tilt_ok, clear_ok, ws_ok
+
+
+def _gripper_height(ctx, gf: GraspFrame, R_obj: np.ndarray) -> np.ndarray:
+    """Height of the gripper origin when the object (real hull) rests on z = 0, ``(n,)``."""
+    z_rows = R_obj[:, 2, :]  # (n, 3): world z of object-frame directions
+    return z_rows @ gf.center - (z_rows @ ctx.hull_vertices.T).min(axis=1)
+
+
+def _relax_column(c: np.ndarray, feasible: np.ndarray) -> np.ndarray:
+    """1D distance transform: cheapest cost reaching each cell by unit moves within
+    its run of feasible cells (``c[i] = min_k c[k] + |i - k|``)."""
+    idx = np.arange(len(c), dtype=float)
+    seg = np.cumsum(~feasible).astype(float)
+    v = np.where(feasible, c - idx, np.inf)
+    fwd = np.minimum.accumulate(v - seg * _BIG) + seg * _BIG + idx
+    w = np.where(feasible, c + idx, np.inf)[::-1]
+    seg_r = seg[::-1]
+    bwd = (np.minimum.accumulate(w + seg_r * _BIG) - seg_r * _BIG)[::-1] - idx
+    out = np.minimum(fwd, bwd)
+    # A run whose cells are all unreached inherits a neighbour run's value plus a
+    # multiple of _BIG from the running minimum: that is "unreached" too.
+    out[(out >= _BIG / 2) | ~feasible] = np.inf
+    return np.minimum(out, np.where(feasible, c, np.inf))
+
+
+def _shift(c: np.ndarray, k: int) -> np.ndarray:
+    """``out[i] = c[i - k]`` with inf where i - k is out of range."""
+    out = np.full_like(c, np.inf)
+    if k > 0:
+        out[k:] = c[:-k]
+    elif k < 0:
+        out[:k] = c[-k:]
+    else:
+        out[:] = c
+    return out
+
+
+def plan_pivoting(
+    ctx,
+    gf: GraspFrame,
+    R_s: np.ndarray,
+    G_s: np.ndarray,
+    R_f: np.ndarray,
+    G_f: np.ndarray,
+    lim: Limits,
+) -> OneGraspResult:
+    """Plan stage 1 (pivot/roll about the fixed grasp axis) and stage 2 (rolling).
+
+    Parameters
+    ----------
+    ctx : PlanningContext
+        Provides ``hull_vertices`` (P), ``simplified_vertices`` (P^) and ``com``.
+    gf : GraspFrame
+    R_s, G_s : (3, 3) float
+        Start object-to-world and gripper-to-world rotations (gripper on the grasp).
+    R_f, G_f : (3, 3) float
+        Goal rotations.
+    lim : Limits
+
+    Returns
+    -------
+    OneGraspResult
+    """
+    n = R_s @ gf.x_obj
+    plane = pivot_plane(n)
+    theta_s = np.degrees(gf.angle(R_s.T @ G_s))
+    F_f = R_f.T @ G_f
+    theta_f = np.degrees(gf.angle(F_f))
+
+    # --- the start must itself be a valid held state
+    t_ok, c_ok, w_ok = _held_ok(ctx, gf, R_s[None], G_s[None], lim)
+    if not bool(gf.free_at(theta_s)):
+        return OneGraspResult(None, "the start gripper angle collides with the object", "start")
+    if not (t_ok[0] and c_ok[0] and w_ok[0]):
+        why = "tilt limit" if not t_ok[0] else ("table" if not c_ok[0] else "workspace height")
+        return OneGraspResult(None, f"the start state violates the {why}", "start")
+
+    # Rows: gripper angles about the axis, relative to the start, inside the tilt band.
+    # The band is one interval of width < 180 degrees containing the start (tilt is
+    # a cosine of the angle), so rows never wrap around.
+    all_rows = np.arange(-180, 180)
+    band_all = tilt_of(matrix_from_axis_angle(n, all_rows * _DEG) @ G_s) <= lim.tilt + 1e-9
+    inside = np.flatnonzero(band_all)
+    lo = int(inside.min())
+    hi = int(inside.max())
+    rows = all_rows[lo : hi + 1]
+    R_psi = matrix_from_axis_angle(n, rows * _DEG) @ G_s  # (r, 3, 3) gripper per row
+    band = band_all[lo : hi + 1]
+    low_off = (R_psi @ gf.corners.T)[:, 2, :].min(axis=1)
+    i0 = 180 - lo
+    delta = float(theta_f - theta_s)
+    exact_goal = abs(delta - np.rint(delta)) < 1e-6
+    # Collision-free lookup per row offset: the relative angle of cell (j, i) is
+    # theta_s + (i - 180) - d j, so one table shifted per column serves the grid.
+    base = np.floor(theta_s)
+    frac = theta_s - base
+    table = gf.free_at(np.arange(360) + frac)  # entry k: relative angle k + frac
+    J = lim.max_turn_deg
+    jj = np.arange(J + 1)
+    gravity_ok = plane.s >= lim.min_gravity_share
+    from ._gridsearch import grid_search
+
+    best = (np.inf, None)
+    reached = 0
+    code2 = 0
+    for d in (1, -1):
+        R_col = matrix_from_axis_angle(n, d * jj * _DEG) @ R_s  # (J+1, 3, 3)
+        h = _gripper_height(ctx, gf, R_col)
+        col_ok = (h >= lim.z_min - 1e-12) & (h <= lim.z_max + 1e-12)
+        # Bottom level (Algorithm 1): stability of pivoting at every object angle.
+        if gravity_ok:
+            verts = ctx.simplified_vertices @ R_col.transpose(0, 2, 1)  # (J+1, v, 3)
+            contacts = contact_sets(verts, plane, lim.hausdorff, robust=lim.robust)
+            q_x = (R_col @ gf.center) @ plane.x
+            c_x = (R_col @ ctx.com) @ plane.x
+            stable = stable_pivot(
+                q_x, c_x, contacts, com_margin=lim.com_margin, grasp_margin=lim.grasp_margin
+            )
+        else:
+            stable = np.zeros(J + 1, dtype=bool)
+        idx = (int(base) + rows[None, :] - d * jj[:, None]) % 360  # floor of each cell's angle
+        feasible = (
+            band[None, :]
+            & col_ok[:, None]
+            & (h[:, None] + low_off[None, :] >= lim.table_clearance - 1e-12)
+            & table[idx]
+        )
+        cost, j, r, goal_psi, pre, post, n_reached, code = grid_search(
+            feasible,
+            stable,
+            d,
+            i0,
+            delta,
+            exact_goal,
+            R_col,
+            R_f,
+            F_f,
+            ctx.hull_vertices,
+            gf.corners,
+            gf.center,
+            float(np.cos(lim.tilt)),
+            lim.table_clearance,
+            lim.z_min,
+            lim.z_max,
+            _DEG,
+            best[0],
+            i0,
+        )
+        reached += n_reached
+        code2 = code or code2
+        if j >= 0 and cost < best[0]:
+            best = (cost, (d, j, r, goal_psi, pre, post, feasible, stable))
+    if best[1] is None:
+        if reached and code2:
+            why2 = {
+                1: "exceeds the tilt limit",
+                2: "puts the gripper into the table",
+                3: "leaves the workspace height",
+            }[int(code2)]
+            return OneGraspResult(
+                None, f"reorienting stage: rolling to the final pose {why2}", "middle"
+            )
+        if not gravity_ok:
+            why = (
+                "the grasp axis is too close to vertical for pivoting, and rolling alone "
+                "cannot change the relative angle"
+            )
+        else:
+            why = (
+                "no path in the object/gripper angle grid reaches the final relative angle "
+                "within the tilt limit, the collision-free angles and the table"
+            )
+        return OneGraspResult(None, f"gripper rotation planning: {why}", "middle")
+
+    d, j, r, goal_psi, pre, post, feasible, stable = best[1]
+    cells = _backtrack(j, r, d, i0, pre, post, feasible, stable)
+    phis = np.array([cj for cj, _ in cells], dtype=float) * d
+    psis = np.array([ci - i0 for _, ci in cells], dtype=float)
+    modes = ["pivot"]
+    for (j0, i0_), (j1, i1) in zip(cells[:-1], cells[1:], strict=True):
+        modes.append("roll" if (j1 - j0) == 1 and (i1 - i0_) == d else "pivot")
+    if abs(goal_psi - psis[-1]) > 1e-9:  # the last fraction of a degree, pivoting
+        phis = np.append(phis, phis[-1])
+        psis = np.append(psis, goal_psi)
+        modes.append("pivot")
+    R1 = matrix_from_axis_angle(n, phis * _DEG) @ R_s
+    G1 = matrix_from_axis_angle(n, psis * _DEG) @ G_s
+    R2, G2, angle2 = rolling_motion(R1[-1], R_f, F_f)
+    R_obj = np.concatenate([R1, R2[1:]])
+    R_grp = np.concatenate([G1, G2[1:]])
+    if len(R2) > 1:
+        G_end = R_f @ F_f
+        R_grp[-1] = G_end
+    modes += ["roll"] * (len(R2) - 1)
+    # State 0 takes the mode of the motion that leaves it.
+    modes[0] = modes[1] if len(modes) > 1 else "roll"
+    rotation = float(np.abs(np.diff(psis)).sum() + np.degrees(angle2))
+    return OneGraspResult(Motion(R_obj, R_grp, tuple(modes)), gripper_rotation_deg=rotation)
+
+
+def _backtrack(j, i, d, i0, pre, post, feasible, stable):
+    n_rows = feasible.shape[1]
+    cells = [(j, i)]
+    guard = 0
+    while not (j == 0 and i == i0):
+        guard += 1
+        if guard > 10_000_000:  # pragma: no cover - a broken table would loop
+            raise RuntimeError("gripper rotation path reconstruction did not terminate")
+        if post[j, i] < pre[j, i]:  # reached by turning the gripper within the column
+            for k in (i - 1, i + 1):
+                if 0 <= k < n_rows and feasible[j, k] and post[j, k] + 1.0 == post[j, i]:
+                    i = k
+                    break
+            else:  # pragma: no cover
+                raise RuntimeError("inconsistent cost table (column)")
+        else:
+            if stable[j - 1] and stable[j]:
+                for k in (i, i - 1, i + 1):
+                    if 0 <= k < n_rows and post[j - 1, k] + abs(i - k) == pre[j, i]:
+                        i = k
+                        break
+                else:  # pragma: no cover
+                    raise RuntimeError("inconsistent cost table (pivot)")
+            else:
+                i = i - d
+            j -= 1
+        cells.append((j, i))
+    return cells[::-1]
+
+
+def plan_pick_and_place(
+    ctx,
+    gf: GraspFrame,
+    R_s: np.ndarray,
+    G_s: np.ndarray,
+    R_f: np.ndarray,
+    G_f: np.ndarray,
+    lim: Limits,
+) -> OneGraspResult:
+    """Lift, turn in the air, place: one firm grasp with the same relative pose at both ends.
+
+    The gripper's approach axis moves along the great circle between its start and
+    final directions (both inside the tilt cap, so the whole arc is), while the
+    gripper spins about it to arrive at the final orientation.
+    """
+    F_s = R_s.T @ G_s
+    F_f = R_f.T @ G_f
+    if np.degrees(np.arccos(np.clip((np.trace(F_s.T @ F_f) - 1) / 2, -1, 1))) > 0.5:
+        return OneGraspResult(
+            None, "the grasp's relative pose differs between start and goal", "start"
+        )
+    for R, G, where in ((R_s, G_s, "start"), (R_f, G_f, "goal")):
+        t_ok, c_ok, w_ok = _held_ok(ctx, gf, R[None], G[None], lim)
+        if not bool(gf.free_at(np.degrees(gf.angle(R.T @ G)))):
+            return OneGraspResult(
+                None, f"the {where} gripper angle collides with the object", where
+            )
+        if not t_ok[0]:
+            return OneGraspResult(None, f"the {where} state exceeds the tilt limit", where)
+        if not c_ok[0] or not w_ok[0]:
+            return OneGraspResult(
+                None,
+                f"the {where} state puts the gripper into the table or out of the workspace",
+                where,
+            )
+    G_path = _air_path(G_s, G_f)
+    R_path = G_path @ F_s.T
+    return OneGraspResult(
+        Motion(R_path, G_path, ("carry",) * len(G_path)),
+        gripper_rotation_deg=float(np.degrees(_path_angle(G_path))),
+    )
+
+
+def _path_angle(G: np.ndarray) -> float:
+    rel = np.einsum("nji,njk->nik", G[:-1], G[1:])
+    return float(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)).sum())
+
+
+def _air_path(G_s: np.ndarray, G_f: np.ndarray, *, step: float = _DEG) -> np.ndarray:
+    from .rotations import rotation_between_vectors
+
+    z_s, z_f = G_s[:, 2], G_f[:, 2]
+    A = rotation_between_vectors(z_s, z_f)  # turns z_s onto z_f along the great circle
+    c = np.clip(z_s @ z_f, -1, 1)
+    alpha = float(np.arccos(c))
+    G_mid = A @ G_s  # z equals z_f; x, y differ from G_f by a spin about z_f
+    spin = G_mid.T @ G_f
+    gamma = float(np.arctan2(spin[1, 0], spin[0, 0]))
+    n = max(1, int(np.ceil((alpha + abs(gamma)) / step - 1e-9)))
+    t = np.linspace(0.0, 1.0, n + 1)
+    if alpha > 1e-12:
+        axis = np.cross(z_s, z_f)
+        axis = axis / np.linalg.norm(axis)
+        Ra = matrix_from_axis_angle(axis, t * alpha)
+    else:
+        Ra = np.tile(np.eye(3), (n + 1, 1, 1))
+    G = Ra @ G_s
+    z_t = G[:, :, 2]
+    out = np.empty_like(G)
+    for k in range(n + 1):
+        out[k] = matrix_from_axis_angle(z_t[k], gamma * t[k]) @ G[k]
+    out[-1] = G_f
+    return out

@@ -1,0 +1,706 @@
+"""Plan a reorientation: the regrasp-graph search (Sec. IV-D, Algorithm 3) over one-grasp plans.
+
+``plan(model, problem, planner="pivoting")`` returns a :class:`~pivotplan.plan.Plan`.
+The regrasp graph has the stable placements as nodes plus the problem's initial
+and final poses; two nodes are joined when they share a usable grasp (for
+pick-and-place: a grasp with one gripper angle usable at both). A breadth-first
+search finds the path with the fewest grasp changes; each edge is planned with the
+one-grasp planner over its shared grasps, a failing edge is removed and the search
+repeated. Between edges the object rests in a stable placement, the gripper
+releases it and grasps it again.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .cartesian import place_carry, place_on_table
+from .gripper import Gripper
+from .grasps import GraspSet
+from .onegrasp import (
+    GraspFrame,
+    Limits,
+    OneGraspResult,
+    plan_pick_and_place,
+    plan_pivoting,
+    tilt_of,
+)
+from .plan import Plan, PlanGrasp, PlanStatus, Waypoint
+from .problem import Problem
+from .regrasp import gripper_table_clearance, gripper_tilt
+from .rotations import matrix_from_axis_angle, matrix_from_quaternion, quaternion_from_matrix
+
+__all__ = ["PLANNERS", "PlannerSettings", "PlanningContext", "plan"]
+
+PLANNERS = ("pivoting", "pick_and_place")
+_DEG = np.pi / 180.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlannerSettings:
+    """Options of the online planner.
+
+    Attributes
+    ----------
+    tilt_limit_deg : float
+        Used when a problem has no ``tilt_limit_deg``.
+    friction_table : float
+        Coulomb friction between object and table (Theorem 2).
+    workspace_min, workspace_max : (3,) float or None
+        Box the gripper origin stays in, world frame; None means ``(-D, -D, 0)`` and
+        ``(D, D, 2 D)`` for an object of bounding-box diagonal D.
+    robust : bool
+        Check every condition on the contact point against Theorem 3's set; False
+        plans on the simplified hull's lowest vertices only (for comparison).
+    com_margin, grasp_margin : float
+        Uncertainty of the centre of mass and of the grasp position, metres.
+    table_clearance : float
+        Gap the gripper boxes keep above the table, metres.
+    lift_clearance : float or None
+        How high pick-and-place lifts the object's lowest point; None: 2% of D.
+    slide_step : float or None
+        Largest gripper move towards the workspace centre per sliding step; None: 1% of D.
+    max_turn_deg : int
+        Largest object rotation about the grasp axis searched, each direction.
+    min_gravity_share : float
+        Pivoting needs ``|axis x Z|`` at least this (the axis at least ~15 degrees
+        from vertical), else gravity gives too little torque.
+    max_attempts : int
+        One-grasp plans tried per problem before giving up (bounds the time).
+    angle_candidates : int
+        Gripper angles tried at a placement for each grasp.
+    """
+
+    tilt_limit_deg: float = 40.0
+    friction_table: float = 0.5
+    workspace_min: tuple[float, float, float] | None = None
+    workspace_max: tuple[float, float, float] | None = None
+    robust: bool = True
+    com_margin: float = 0.0
+    grasp_margin: float = 0.0
+    table_clearance: float = 0.0
+    lift_clearance: float | None = None
+    slide_step: float | None = None
+    max_turn_deg: int = 360
+    min_gravity_share: float = 0.26
+    max_attempts: int = 48
+    angle_candidates: int = 3
+
+
+class PlanningContext:
+    """What the planner derives from one object model, built once and reused.
+
+    Parameters
+    ----------
+    model : ObjectModel
+    settings : PlannerSettings
+    """
+
+    def __init__(self, model, settings: PlannerSettings | None = None):
+        self.model = model
+        self.settings = settings or PlannerSettings()
+        s = self.settings
+        self.hull_vertices = np.asarray(model.hull.vertices)
+        self.simplified_vertices = np.asarray(model.hull.simplified_vertices)
+        self.com = np.asarray(model.mesh.com)
+        self.diagonal = model.mesh.diagonal
+        D = self.diagonal
+        self.workspace_min = np.array(
+            s.workspace_min if s.workspace_min is not None else (-D, -D, 0.0)
+        )
+        self.workspace_max = np.array(
+            s.workspace_max if s.workspace_max is not None else (D, D, 2 * D)
+        )
+        self.lift_clearance = s.lift_clearance if s.lift_clearance is not None else 0.02 * D
+        self.slide_step = s.slide_step if s.slide_step is not None else 0.01 * D
+        self._frames: dict = {}
+        self._adhoc: list[GraspFrame] = []
+        self._collider = None
+        _warm_up()
+
+    # -- grasps ---------------------------------------------------------------
+    def _corners(self, width: float) -> tuple[np.ndarray, tuple]:
+        boxes = self.model.gripper.boxes(width)
+        return np.vstack([b.corners() for b in boxes]), tuple(b.to_json() for b in boxes)
+
+    def grasp_frame(self, g: int, flipped: bool = False) -> GraspFrame:
+        """The model grasp ``g``, with p1 and p2 swapped when ``flipped``."""
+        key = (g, flipped)
+        if key not in self._frames:
+            gs = self.model.grasps
+            p1, p2 = np.asarray(gs.p1[g]), np.asarray(gs.p2[g])
+            if flipped:
+                p1, p2 = p2, p1
+            corners, boxes = self._corners(float(np.linalg.norm(p2 - p1)))
+            axis = np.asarray(gs.axis[g])
+            ref = np.asarray(gs.reference[g])
+            self._frames[key] = GraspFrame(
+                key=f"{g}r" if flipped else str(g),
+                index=g,
+                p1=p1,
+                p2=p2,
+                reference=ref,
+                side=np.cross(axis, ref),
+                free=np.asarray(self.model.collision_free[g]),
+                corners=corners,
+                boxes=boxes,
+            )
+        return self._frames[key]
+
+    def match_grasp(self, p1: np.ndarray, p2: np.ndarray) -> GraspFrame:
+        """The model grasp with these contacts (either order), or a new one computed now."""
+        gs = self.model.grasps
+        tol = 1e-5 * self.diagonal
+        same = np.maximum(np.linalg.norm(gs.p1 - p1, axis=1), np.linalg.norm(gs.p2 - p2, axis=1))
+        swap = np.maximum(np.linalg.norm(gs.p1 - p2, axis=1), np.linalg.norm(gs.p2 - p1, axis=1))
+        if len(gs) and same.min() <= tol:
+            return self.grasp_frame(int(np.argmin(same)), False)
+        if len(gs) and swap.min() <= tol:
+            return self.grasp_frame(int(np.argmin(swap)), True)
+        for gf in self._adhoc:
+            if np.allclose(gf.p1, p1, atol=tol) and np.allclose(gf.p2, p2, atol=tol):
+                return gf
+        return self._new_grasp(p1, p2)
+
+    def _new_grasp(self, p1: np.ndarray, p2: np.ndarray) -> GraspFrame:
+        from .collision import ObjectCollider, collision_free_angles
+        from .grasps import _reference_vectors
+
+        if self._collider is None:
+            self._collider = ObjectCollider(self.model.mesh.vertices, self.model.mesh.faces)
+        axis = (p2 - p1) / np.linalg.norm(p2 - p1)
+        ref = _reference_vectors(axis[None])[0]
+        one = GraspSet(
+            p1=p1[None],
+            p2=p2[None],
+            normal1=-axis[None],
+            normal2=axis[None],
+            reference=ref[None],
+            cone_angle=np.zeros(1),
+        )
+        free = collision_free_angles(self._collider, one, self.model.gripper)[0]
+        corners, boxes = self._corners(float(np.linalg.norm(p2 - p1)))
+        gf = GraspFrame(
+            key=f"p{len(self._adhoc)}",
+            index=None,
+            p1=p1,
+            p2=p2,
+            reference=ref,
+            side=np.cross(axis, ref),
+            free=free,
+            corners=corners,
+            boxes=boxes,
+        )
+        self._adhoc.append(gf)
+        return gf
+
+    def usable_tilt(self, gf: GraspFrame, v: int) -> np.ndarray:
+        """Tilt (radians) of grasp ``gf`` at placement ``v`` per gripper angle, inf where unusable."""
+        graph = self.model.graph
+        if gf.index is not None:
+            return np.where(
+                graph.usable[v, gf.index], graph.tilt[v, gf.index].astype(float), np.inf
+            )
+        p = self.model.placements[v]
+        R = matrix_from_quaternion(p.quat_wxyz)
+        one = GraspSet(
+            p1=gf.p1[None],
+            p2=gf.p2[None],
+            normal1=np.zeros((1, 3)),
+            normal2=np.zeros((1, 3)),
+            reference=gf.reference[None],
+            cone_angle=np.zeros(1),
+        )
+        angles = np.arange(360) * _DEG
+        clear = gripper_table_clearance(R, float(p.position[2]), one, self.model.gripper, angles)[0]
+        tilt = gripper_tilt(R, one, angles)[0]
+        ok = gf.free & (clear >= self.settings.table_clearance)
+        return np.where(ok, tilt, np.inf)
+
+    def limits(self, tilt_limit_deg: float) -> Limits:
+        s = self.settings
+        return Limits(
+            tilt=float(np.radians(tilt_limit_deg)),
+            z_min=float(self.workspace_min[2]),
+            z_max=float(self.workspace_max[2]),
+            table_clearance=s.table_clearance,
+            friction=s.friction_table,
+            hausdorff=float(self.model.hull.hausdorff),
+            robust=s.robust,
+            com_margin=s.com_margin,
+            grasp_margin=s.grasp_margin,
+            min_gravity_share=s.min_gravity_share,
+            max_turn_deg=int(s.max_turn_deg),
+        )
+
+
+def _warm_up() -> None:
+    """Load (or compile) the numba kernels once, so that planning times exclude it."""
+    from ._gridsearch import grid_search
+
+    eye = np.eye(3)
+    grid_search(
+        np.ones((2, 3), dtype=bool),
+        np.ones(2, dtype=bool),
+        1,
+        1,
+        0.0,
+        True,
+        np.stack([eye, eye]),
+        eye,
+        eye,
+        np.zeros((1, 3)),
+        np.zeros((1, 3)),
+        np.zeros(3),
+        0.0,
+        0.0,
+        -1.0,
+        1.0,
+        0.1,
+        np.inf,
+        1,
+    )
+
+
+@dataclass
+class _Segment:
+    gf: GraspFrame
+    R_obj: np.ndarray
+    R_grp: np.ndarray
+    obj_pos: np.ndarray
+    grp_pos: np.ndarray
+    modes: tuple
+    lifts: int = 0
+
+
+@dataclass
+class _State:
+    """Where an edge starts: the object's rotation and position, and (at the start) the held grasp."""
+
+    R: np.ndarray
+    t_xy: np.ndarray | None  # object position xy; None = choose (gripper at the workspace centre)
+    gf: GraspFrame | None = None
+    G: np.ndarray | None = None
+
+
+@dataclass
+class _Search:
+    attempts: int = 0
+    last_reason: str | None = None
+    tried: list = field(default_factory=list)
+
+
+def _yaw_towards(R_v: np.ndarray, R_ref: np.ndarray) -> np.ndarray:
+    """The placement rotation turned about the vertical to be closest to R_ref."""
+    M = R_v @ R_ref.T
+    y = np.arctan2(M[0, 1] - M[1, 0], M[0, 0] + M[1, 1])
+    return matrix_from_axis_angle(np.array([0.0, 0, 1]), y) @ R_v
+
+
+def plan(
+    model,
+    problem: Problem,
+    planner: str = "pivoting",
+    settings: PlannerSettings | None = None,
+    *,
+    context: PlanningContext | None = None,
+) -> Plan:
+    """Solve a reorientation problem with the pivoting or the pick-and-place planner.
+
+    Parameters
+    ----------
+    model : ObjectModel
+    problem : Problem
+    planner : {"pivoting", "pick_and_place"}
+    settings : PlannerSettings, optional
+    context : PlanningContext, optional
+        Reuse the per-model precomputation across problems (faster).
+
+    Returns
+    -------
+    Plan
+        ``status`` is solved, infeasible (``reason`` names the failing level) or
+        error (``reason`` says what is wrong with the problem).
+    """
+    t0 = time.perf_counter()
+    if planner not in PLANNERS:
+        raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
+    ctx = context or PlanningContext(model, settings)
+    s = ctx.settings
+    tilt_deg = problem.tilt_limit_deg if problem.tilt_limit_deg is not None else s.tilt_limit_deg
+    lim = ctx.limits(tilt_deg)
+
+    def finish(status, reason, segments=()):
+        return _build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments, t0)
+
+    try:
+        gf_i = ctx.match_grasp(problem.initial.p1, problem.initial.p2)
+        gf_f = ctx.match_grasp(problem.final.p1, problem.final.p2)
+    except (ValueError, FloatingPointError) as exc:  # pragma: no cover - defensive
+        return finish(PlanStatus.ERROR, f"cannot use the problem's grasps: {exc}")
+    width_max = model.gripper.max_opening
+    for gf, which in ((gf_i, "initial"), (gf_f, "final")):
+        w = float(np.linalg.norm(gf.p2 - gf.p1))
+        if w > width_max + 1e-9:
+            return finish(
+                PlanStatus.ERROR,
+                f"the {which} grasp is {w:.4g} m wide, more than the gripper opens ({width_max:.4g} m)",
+            )
+    R_i, G_i = problem.initial.R_obj2world, problem.initial.R_grp2world
+    R_f, G_f = problem.final.R_obj2world, problem.final.R_grp2world
+    # Snap the gripper exactly onto the grasp axis (the file allows a 1 degree slack).
+    G_i = _snap_gripper(R_i, G_i, gf_i)
+    G_f = _snap_gripper(R_f, G_f, gf_f)
+
+    for R, G, gf, which in ((R_i, G_i, gf_i, "initial"), (R_f, G_f, gf_f, "final")):
+        if tilt_of(G[None])[0] > lim.tilt + 1e-6:
+            return finish(
+                PlanStatus.INFEASIBLE,
+                f"the {which} gripper orientation is tilted {np.degrees(tilt_of(G[None])[0]):.1f} degrees, over the limit of {tilt_deg:g}",
+            )
+        if not bool(gf.free_at(np.degrees(gf.angle(R.T @ G)))):
+            return finish(PlanStatus.INFEASIBLE, f"the {which} gripper collides with the object")
+
+    V = len(model.placements)
+    INIT, FINAL = V, V + 1
+    one_grasp = plan_pivoting if planner == "pivoting" else plan_pick_and_place
+    same_angle = planner == "pick_and_place"
+    theta_i = np.degrees(gf_i.angle(R_i.T @ G_i))
+    theta_f = np.degrees(gf_f.angle(R_f.T @ G_f))
+
+    # Edge candidates: (a, b) -> list of grasp frames that may carry the object from a to b.
+    def edge_grasps(a, b):
+        if {a, b} == {INIT, FINAL}:
+            if gf_i.index != gf_f.index or (gf_i.index is None and gf_i is not gf_f):
+                return []
+            if same_angle and abs(((theta_i - theta_f) + 180) % 360 - 180) > 0.5:
+                return []
+            return [gf_i]
+        if INIT in (a, b) or FINAL in (a, b):
+            gf, theta, v = (
+                (gf_i, theta_i, b if a == INIT else a)
+                if INIT in (a, b)
+                else (gf_f, theta_f, a if b == FINAL else b)
+            )
+            tilt = ctx.usable_tilt(gf, v)
+            if same_angle:
+                k = int(np.rint(theta)) % 360
+                ok = abs(theta - np.rint(theta)) < 1e-6 and tilt[k] <= lim.tilt
+                return [gf] if ok else []
+            return [gf] if np.min(tilt) <= lim.tilt else []
+        shared = model.graph.shared_grasps(a, b, lim.tilt, same_angle=same_angle)
+        # Prefer grasps that are easy at both ends (smallest worst tilt first).
+        key = model.graph.pair_min_tilt[a, b, shared] if len(shared) else []
+        return [ctx.grasp_frame(int(g)) for g in shared[np.argsort(key, kind="stable")]]
+
+    adjacency = {}
+    nodes = list(range(V + 2))
+    for a in nodes:
+        for b in nodes:
+            if a < b:
+                gl = edge_grasps(a, b)
+                if gl:
+                    adjacency[(a, b)] = gl
+
+    search = _Search()
+    removed = set()
+    while search.attempts < s.max_attempts:
+        path = _shortest_path(adjacency, removed, INIT, FINAL, V + 2)
+        if path is None:
+            break
+        segments, failed_edge = _plan_path(
+            ctx,
+            model,
+            path,
+            adjacency,
+            one_grasp,
+            lim,
+            search,
+            planner,
+            (R_i, G_i, gf_i),
+            (R_f, G_f, gf_f),
+            INIT,
+            FINAL,
+        )
+        if segments is not None:
+            return finish(PlanStatus.SOLVED, None, segments)
+        removed.add(failed_edge)
+    if search.attempts >= s.max_attempts:
+        why = f"gave up after {search.attempts} one-grasp plans"
+    elif not adjacency or _shortest_path(adjacency, set(), INIT, FINAL, V + 2) is None:
+        why = f"regrasp graph: no chain of shared grasps joins the initial and final poses at tilt limit {tilt_deg:g} degrees"
+    else:
+        why = "regrasp graph: every chain of placements failed"
+    if search.last_reason:
+        why += f"; last one-grasp failure: {search.last_reason}"
+    return finish(PlanStatus.INFEASIBLE, why)
+
+
+def _snap_gripper(R_obj, G, gf: GraspFrame) -> np.ndarray:
+    x = R_obj @ gf.x_obj
+    z = G[:, 2] - (G[:, 2] @ x) * x
+    z /= np.linalg.norm(z)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _shortest_path(adjacency, removed, start, goal, n):
+    """Fewest-edge path (breadth-first, deterministic order), as a list of nodes."""
+    nbr = {k: [] for k in range(n)}
+    for a, b in sorted(adjacency):
+        if (a, b) in removed:
+            continue
+        nbr[a].append(b)
+        nbr[b].append(a)
+    prev = {start: None}
+    queue = deque([start])
+    while queue:
+        u = queue.popleft()
+        if u == goal:
+            path = [u]
+            while prev[path[-1]] is not None:
+                path.append(prev[path[-1]])
+            return path[::-1]
+        for w in nbr[u]:
+            if w not in prev:
+                prev[w] = u
+                queue.append(w)
+    return None
+
+
+def _plan_path(
+    ctx, model, path, adjacency, one_grasp, lim, search, planner, initial, final, INIT, FINAL
+):
+    """Plan every edge of a path; returns (segments, None) or (None, failed edge)."""
+    R_i, G_i, gf_i = initial
+    R_f, G_f, gf_f = final
+    segments = []
+    state = _State(R=R_i, t_xy=None, gf=gf_i, G=G_i)
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        edge = (min(a, b), max(a, b))
+        grasps = adjacency[edge]
+        seg = None
+        for gf in grasps:
+            seg = _plan_edge(
+                ctx,
+                model,
+                a,
+                b,
+                gf,
+                state,
+                one_grasp,
+                lim,
+                search,
+                planner,
+                (R_f, G_f),
+                INIT,
+                FINAL,
+            )
+            if seg is not None or search.attempts >= ctx.settings.max_attempts:
+                break
+        if seg is None:
+            return None, edge
+        segments.append(seg)
+        state = _State(R=seg.R_obj[-1], t_xy=seg.obj_pos[-1][:2])
+    return segments, None
+
+
+def _edge_pairs(ctx, model, a, b, gf, state, lim, planner, goal, INIT, FINAL):
+    """Candidate (start gripper, goal object, goal gripper) rotations for one edge."""
+    n_c = ctx.settings.angle_candidates
+    R_s = state.R
+    frame = lambda R, k: R @ gf.rotation(np.array([k * _DEG]))[0]  # noqa: E731
+    if b == FINAL:
+        R_b = None
+    else:
+        R_b = _yaw_towards(matrix_from_quaternion(model.placements[b].quat_wxyz), R_s)
+        tilt_b = ctx.usable_tilt(gf, b)
+    if planner == "pick_and_place":
+        # One firm grasp: one gripper angle, usable at both ends.
+        if a == INIT:
+            theta = np.degrees(gf.angle(R_s.T @ state.G))
+            thetas = [theta]
+        elif b == FINAL:
+            theta = np.degrees(gf.angle(goal[0].T @ goal[1]))
+            k = int(np.rint(theta)) % 360
+            thetas = [theta] if ctx.usable_tilt(gf, a)[k] <= lim.tilt else []
+        else:
+            both = np.maximum(ctx.usable_tilt(gf, a), tilt_b)
+            order = np.argsort(both, kind="stable")
+            thetas = [float(k) for k in order[both[order] <= lim.tilt][:n_c]]
+        pairs = []
+        for theta in thetas:
+            G_s = state.G if a == INIT else frame(R_s, theta)
+            if b == FINAL:
+                pairs.append((G_s, *goal))
+            else:
+                k = int(np.rint(theta)) % 360
+                if abs(theta - np.rint(theta)) < 1e-6 and tilt_b[k] <= lim.tilt:
+                    pairs.append((G_s, R_b, frame(R_b, k)))
+        return pairs
+    if a == INIT:
+        starts = [state.G]
+    else:
+        tilt = ctx.usable_tilt(gf, a)
+        order = np.argsort(tilt, kind="stable")
+        starts = [frame(R_s, k) for k in order[tilt[order] <= lim.tilt][:n_c]]
+    pairs = []
+    for G_s in starts:
+        if b == FINAL:
+            pairs.append((G_s, *goal))
+            continue
+        theta_s = np.degrees(gf.angle(R_s.T @ G_s))
+        ok = np.flatnonzero(tilt_b <= lim.tilt)
+        # Fewest degrees of pivoting first: the usable angle closest to the start.
+        diff = np.abs((ok - theta_s + 180) % 360 - 180)
+        for k in ok[np.argsort(diff, kind="stable")][:n_c]:
+            pairs.append((G_s, R_b, frame(R_b, k)))
+    return pairs
+
+
+def _plan_edge(ctx, model, a, b, gf, state, one_grasp, lim, search, planner, goal, INIT, FINAL):
+    pairs = _edge_pairs(ctx, model, a, b, gf, state, lim, planner, goal, INIT, FINAL)
+    for G_s, R_g, G_g in pairs:
+        if search.attempts >= ctx.settings.max_attempts:
+            return None
+        search.attempts += 1
+        res: OneGraspResult = one_grasp(ctx, gf, state.R, G_s, R_g, G_g, lim)
+        if res.motion is None:
+            search.last_reason = res.reason
+            continue
+        seg = _place(ctx, gf, res, state, planner, lim)
+        if isinstance(seg, str):
+            search.last_reason = seg
+            continue
+        return seg
+    return None
+
+
+def _place(ctx, gf, res, state, planner, lim):
+    m = res.motion
+    if state.t_xy is None:
+        centre = (ctx.workspace_min[:2] + ctx.workspace_max[:2]) / 2.0
+        start_xy = centre
+    else:
+        start_xy = (m.R_obj[0] @ gf.center)[:2] + state.t_xy
+    if planner == "pick_and_place":
+        placed, idx = place_carry(
+            ctx,
+            gf,
+            m.R_obj,
+            m.R_grp,
+            start_xy,
+            workspace_min=ctx.workspace_min,
+            workspace_max=ctx.workspace_max,
+            lift_clearance=ctx.lift_clearance,
+            table_clearance=ctx.settings.table_clearance,
+        )
+        if placed.reason:
+            return placed.reason
+        return _Segment(
+            gf,
+            m.R_obj[idx],
+            m.R_grp[idx],
+            placed.object_pos,
+            placed.gripper_pos,
+            ("carry",) * len(idx),
+            lifts=1,
+        )
+    placed = place_on_table(
+        ctx,
+        gf,
+        m.R_obj,
+        m.modes,
+        start_xy,
+        workspace_min=ctx.workspace_min,
+        workspace_max=ctx.workspace_max,
+        friction=ctx.settings.friction_table,
+        hausdorff=lim.hausdorff,
+        robust=lim.robust,
+        slide_step=ctx.slide_step,
+    )
+    if placed.reason:
+        return placed.reason
+    return _Segment(gf, m.R_obj, m.R_grp, placed.object_pos, placed.gripper_pos, m.modes)
+
+
+def _build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments, t0) -> Plan:
+    waypoints = []
+    grasps = {}
+    retreat = model.gripper.finger_length
+    for k, seg in enumerate(segments):
+        grasps[seg.gf.key] = PlanGrasp(seg.gf.p1, seg.gf.p2, seg.gf.boxes)
+        if k > 0:
+            prev = segments[k - 1]
+            R_o, t_o = prev.R_obj[-1], prev.obj_pos[-1]
+            for G, p in ((prev.R_grp[-1], prev.grp_pos[-1]), (seg.R_grp[0], seg.grp_pos[0])):
+                waypoints.append(
+                    Waypoint(
+                        "free",
+                        None,
+                        t_o,
+                        quaternion_from_matrix(R_o),
+                        p - retreat * G[:, 2],
+                        quaternion_from_matrix(G),
+                    )
+                )
+        q_obj = quaternion_from_matrix(seg.R_obj)
+        q_grp = quaternion_from_matrix(seg.R_grp)
+        for j in range(len(seg.modes)):
+            waypoints.append(
+                Waypoint(
+                    seg.modes[j], seg.gf.key, seg.obj_pos[j], q_obj[j], seg.grp_pos[j], q_grp[j]
+                )
+            )
+    rotation, translation = _motion_stats(segments)
+    s = ctx.settings
+    stats = {
+        "planning_ms": round((time.perf_counter() - t0) * 1000.0, 3),
+        "grasp_changes": max(0, len(segments) - 1),
+        "breaking_contacts": max(0, len(segments) - 1) + sum(sg.lifts for sg in segments),
+        "gripper_rotation_deg": round(rotation, 3),
+        "gripper_translation": round(translation, 6),
+    }
+    return Plan(
+        planner=planner,
+        status=status,
+        reason=reason,
+        problem=problem.to_dict(),
+        object={
+            "mesh": model.mesh_path,
+            "name": model.name,
+            "mesh_sha256": model.mesh_sha256,
+            "mesh_to_object": np.asarray(model.mesh.mesh_to_object).tolist(),
+            "com": np.asarray(model.mesh.com).tolist(),
+            "hull_hausdorff": float(model.hull.hausdorff),
+        },
+        settings={
+            "tilt_limit_deg": float(tilt_deg),
+            "friction_table": s.friction_table,
+            "workspace_min": ctx.workspace_min.tolist(),
+            "workspace_max": ctx.workspace_max.tolist(),
+            "robust": s.robust,
+        },
+        grasps=grasps,
+        waypoints=tuple(waypoints) if status is PlanStatus.SOLVED else (),
+        stats=stats,
+    )
+
+
+def _motion_stats(segments) -> tuple[float, float]:
+    """Gripper rotation (degrees) and translation (metres) while the object is held,
+    leaving out the straight lifts and descents of pick-and-place (as the paper does)."""
+    rot = trans = 0.0
+    for seg in segments:
+        G = seg.R_grp
+        rel = np.einsum("nji,njk->nik", G[:-1], G[1:])
+        ang = np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1))
+        step = np.linalg.norm(np.diff(seg.grp_pos, axis=0), axis=1)
+        rot += float(np.degrees(ang.sum()))
+        if seg.lifts:
+            step = np.where(ang > 1e-12, step, 0.0)
+        trans += float(step.sum())
+    return rot, trans
