@@ -72,20 +72,32 @@ def relative_axis_angle(R_a, R_b):
 
 
 @njit(cache=True)
-def rolling_feasible(R_a, R_f, F_f, hull, corners, center, cos_tilt, clearance, z_min, z_max, step):
+def rolling_feasible(
+    R_a, R_f, F_f, hull, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, step
+):
     """Whether rolling from R_a to R_f (gripper fixed on the object by F_f) keeps the
     gripper within the tilt limit, above the table and within the workspace height,
-    checked at steps of at most ``step`` radians. Returns (code, angle): code 0 ok,
-    1 tilt, 2 table, 3 workspace height."""
+    checked at steps of at most ``step`` radians.
+
+    ``hull`` is the simplified hull P^ (inside the real hull, within ``hausdorff``):
+    the real gripper height lies in ``[h, h + hausdorff]`` of the one computed on it,
+    so the table test uses ``h`` and the workspace test both ends (conservative).
+    Returns (code, angle): code 0 ok, 1 tilt, 2 table, 3 workspace height.
+    """
     axis, angle = relative_axis_angle(R_a, R_f)
     n = max(1, int(math.ceil(angle / step - 1e-9)))
     Rk = np.empty((3, 3))
+    # Tilt first: it needs no geometry and is the usual reason to fail.
     for k in range(n + 1):
         _rotate_axis_angle(axis, angle * k / n, Rk)
         R = Rk @ R_a
         G = R @ F_f
         if -G[2, 2] < cos_tilt - 1e-12:
             return 1, angle
+    for k in range(n + 1):
+        _rotate_axis_angle(axis, angle * k / n, Rk)
+        R = Rk @ R_a
+        G = R @ F_f
         zc = R[2, 0] * center[0] + R[2, 1] * center[1] + R[2, 2] * center[2]
         zmin_obj = _INF
         for v in range(hull.shape[0]):
@@ -100,7 +112,7 @@ def rolling_feasible(R_a, R_f, F_f, hull, corners, center, cos_tilt, clearance, 
                 low = zz
         if h + low < clearance - 1e-12:
             return 2, angle
-        if h < z_min - 1e-12 or h > z_max + 1e-12:
+        if h < z_min - 1e-12 or h + hausdorff > z_max + 1e-12:
             return 3, angle
     return 0, angle
 
@@ -128,6 +140,7 @@ def grid_search(
     R_f,
     F_f,
     hull,
+    hausdorff,
     corners,
     center,
     cos_tilt,
@@ -158,9 +171,9 @@ def grid_search(
         Object rotation per column.
     R_f, F_f : (3, 3) float
         Final object rotation and final gripper-to-object rotation.
-    hull, corners, center : arrays
-        Real hull vertices (object frame), gripper box corners (gripper frame),
-        grasp centre (object frame).
+    hull, hausdorff, corners, center
+        Simplified hull vertices (object frame) and its Hausdorff distance, gripper
+        box corners (gripper frame), grasp centre (object frame).
     cos_tilt, clearance, z_min, z_max, step : float
     bound : float
         Cost of the best path found so far (prunes).
@@ -230,9 +243,23 @@ def grid_search(
         total0 = c[r] + abs(g - (r - row0))
         if total0 >= best:
             continue
+        _, angle0 = relative_axis_angle(R_col[j], R_f)
+        if total0 + angle0 * 180.0 / math.pi >= best:
+            continue
         reached += 1
         code, angle = rolling_feasible(
-            R_col[j], R_f, F_f, hull, corners, center, cos_tilt, clearance, z_min, z_max, step
+            R_col[j],
+            R_f,
+            F_f,
+            hull,
+            hausdorff,
+            corners,
+            center,
+            cos_tilt,
+            clearance,
+            z_min,
+            z_max,
+            step,
         )
         if code != 0:
             code2 = code

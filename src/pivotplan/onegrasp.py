@@ -178,10 +178,14 @@ def _held_ok(ctx, gf: GraspFrame, R_obj: np.ndarray, R_grp: np.ndarray, lim: Lim
     return tilt_ok, clear_ok, ws_ok
 
 
-def _gripper_height(ctx, gf: GraspFrame, R_obj: np.ndarray) -> np.ndarray:
-    """Height of the gripper origin when the object (real hull) rests on z = 0, ``(n,)``."""
+def _gripper_height(ctx, gf: GraspFrame, R_obj: np.ndarray, hull=None) -> np.ndarray:
+    """Height of the gripper origin when the object rests on z = 0, ``(n,)``.
+
+    ``hull`` defaults to the real hull P (exact).
+    """
+    hull = ctx.hull_vertices if hull is None else hull
     z_rows = R_obj[:, 2, :]  # (n, 3): world z of object-frame directions
-    return z_rows @ gf.center - (z_rows @ ctx.hull_vertices.T).min(axis=1)
+    return z_rows @ gf.center - (z_rows @ hull.T).min(axis=1)
 
 
 def _relax_column(c: np.ndarray, feasible: np.ndarray) -> np.ndarray:
@@ -283,8 +287,9 @@ def plan_pivoting(
     code2 = 0
     for d in (1, -1):
         R_col = matrix_from_axis_angle(n, d * jj * _DEG) @ R_s  # (J+1, 3, 3)
-        h = _gripper_height(ctx, gf, R_col)
-        col_ok = (h >= lim.z_min - 1e-12) & (h <= lim.z_max + 1e-12)
+        # Heights on P^: the real one is in [h, h + d_H] (P^ lies inside P, within d_H).
+        h = _gripper_height(ctx, gf, R_col, ctx.simplified_vertices)
+        col_ok = (h >= lim.z_min - 1e-12) & (h + lim.hausdorff <= lim.z_max + 1e-12)
         # Bottom level (Algorithm 1): stability of pivoting at every object angle.
         if gravity_ok:
             verts = ctx.simplified_vertices @ R_col.transpose(0, 2, 1)  # (J+1, v, 3)
@@ -306,14 +311,15 @@ def plan_pivoting(
         cost, j, r, goal_psi, pre, post, n_reached, code = grid_search(
             feasible,
             stable,
-            d,
-            i0,
-            delta,
-            exact_goal,
+            int(d),
+            int(i0),
+            float(delta),
+            bool(exact_goal),
             R_col,
             R_f,
             F_f,
-            ctx.hull_vertices,
+            ctx.simplified_vertices,
+            lim.hausdorff,
             gf.corners,
             gf.center,
             float(np.cos(lim.tilt)),
@@ -321,8 +327,8 @@ def plan_pivoting(
             lim.z_min,
             lim.z_max,
             _DEG,
-            best[0],
-            i0,
+            float(best[0]),
+            int(i0),
         )
         reached += n_reached
         code2 = code or code2

@@ -104,9 +104,10 @@ class PlanningContext:
         self.model = model
         self.settings = settings or PlannerSettings()
         s = self.settings
-        self.hull_vertices = np.asarray(model.hull.vertices)
-        self.simplified_vertices = np.asarray(model.hull.simplified_vertices)
-        self.com = np.asarray(model.mesh.com)
+        # Writable contiguous copies: the compiled kernels are typed on them.
+        self.hull_vertices = np.array(model.hull.vertices, dtype=float)
+        self.simplified_vertices = np.array(model.hull.simplified_vertices, dtype=float)
+        self.com = np.array(model.mesh.com, dtype=float)
         self.diagonal = model.mesh.diagonal
         D = self.diagonal
         self.workspace_min = np.array(
@@ -243,18 +244,16 @@ def _warm_up() -> None:
     from ._gridsearch import grid_search
 
     eye = np.eye(3)
+    z3 = np.zeros((1, 3))
+    args = (np.ones((2, 3), dtype=bool), np.ones(2, dtype=bool), 1, 1, 0.0, True)
     grid_search(
-        np.ones((2, 3), dtype=bool),
-        np.ones(2, dtype=bool),
-        1,
-        1,
-        0.0,
-        True,
+        *args,
         np.stack([eye, eye]),
         eye,
         eye,
-        np.zeros((1, 3)),
-        np.zeros((1, 3)),
+        z3,
+        0.0,
+        z3,
         np.zeros(3),
         0.0,
         0.0,
