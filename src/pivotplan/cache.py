@@ -1,7 +1,7 @@
 """An on-disk cache of object models, keyed by the mesh bytes and every setting.
 
-One file per model: a magic line, a JSON header (format, key, SHA-256 of the
-payload, the model's metadata) and an ``.npz`` payload of its arrays. Writes go
+One file per model: a magic line, a JSON header (format, key, the model's
+metadata, and a SHA-256 over header and payload) and an ``.npz`` payload of its arrays. Writes go
 to a temporary file in the same folder and are renamed into place, so a reader
 never sees half a file. A file that is truncated, altered, of another format
 version or of another key is reported as invalid and rebuilt, never used.
@@ -116,21 +116,27 @@ class ModelCache:
         return path
 
 
+def _digest(header: dict, payload: bytes) -> str:
+    """SHA-256 over the header (results live there too) and the array payload."""
+    h = hashlib.sha256(json.dumps(header, sort_keys=True).encode())
+    h.update(payload)
+    return h.hexdigest()
+
+
 def _encode(model: ObjectModel, key: str) -> bytes:
     meta, arrays = to_flat(model)
     buf = io.BytesIO()
     np.savez(buf, **{k.replace("/", "__"): v for k, v in arrays.items()})
     payload = buf.getvalue()
-    header = json.dumps(
-        {
-            "format": _FORMAT,
-            "model_version": MODEL_VERSION,
-            "key": key,
-            "payload_sha256": hashlib.sha256(payload).hexdigest(),
-            "arrays": sorted(arrays),
-            "meta": meta,
-        }
-    ).encode()
+    body = {
+        "format": _FORMAT,
+        "model_version": MODEL_VERSION,
+        "key": key,
+        "arrays": sorted(arrays),
+        "meta": meta,
+    }
+    body["sha256"] = _digest(body, payload)
+    header = json.dumps(body).encode()
     return _MAGIC + struct.pack("<Q", len(header)) + header + payload
 
 
@@ -148,8 +154,9 @@ def _read(path: Path, key: str) -> ObjectModel:
         raise CacheError("written by another version of pivotplan")
     if header.get("key") != key:
         raise CacheError("belongs to other settings")
-    if hashlib.sha256(payload).hexdigest() != header.get("payload_sha256"):
-        raise CacheError("the payload checksum does not match (corrupt file)")
+    stored = header.pop("sha256", None)
+    if _digest(header, payload) != stored:
+        raise CacheError("the checksum does not match (corrupt or edited file)")
     with np.load(io.BytesIO(payload), allow_pickle=False) as npz:
         arrays = {k: npz[k.replace("/", "__")] for k in header["arrays"]}
     return from_flat(ObjectModel, header["meta"], arrays)

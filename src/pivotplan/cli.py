@@ -27,6 +27,14 @@ EXIT_INTERNAL = 3
 def _parse_hausdorff(text: str) -> float | str:
     text = text.strip()
     if text.endswith("%"):
+        try:
+            frac = float(text[:-1])
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"--hausdorff takes metres (e.g. 0.002) or a percentage (e.g. 1%), got {text!r}"
+            ) from None
+        if not (np.isfinite(frac) and 0 <= frac < 100):
+            raise argparse.ArgumentTypeError("--hausdorff percentage must be in [0, 100)")
         return text
     try:
         value = float(text)
@@ -153,7 +161,7 @@ def _load_model(args, *, progress: bool):
             raise SettingsError("--hausdorff percentage must be in [0, 100)")
         hausdorff = None
         options["hausdorff_fraction"] = frac
-    grasps = GraspSettings(max_grasps=args.max_grasps) if args.max_grasps else None
+    grasps = GraspSettings(max_grasps=args.max_grasps) if args.max_grasps is not None else None
     bar = _Bar(progress and sys.stderr.isatty())
     try:
         report = prepare_with_report(
@@ -578,6 +586,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `pivotplan info --json | head`: the reader left
+        try:
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - silence the final flush
+        except OSError:
+            pass
+        return EXIT_OK
     except Exception as exc:  # an internal error: say so without a traceback
         if os.environ.get("PIVOTPLAN_DEBUG"):
             raise

@@ -100,7 +100,8 @@ class Gripper:
     def __post_init__(self):
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if not (isinstance(v, int | float) and np.isfinite(v) and v >= 0):
+            ok = isinstance(v, int | float) and not isinstance(v, bool)
+            if not (ok and np.isfinite(v) and v >= 0):
                 raise SettingsError(f"gripper {f.name} must be a finite number >= 0, got {v!r}")
         if self.max_opening <= self.min_opening:
             raise SettingsError("gripper max_opening must be larger than min_opening")
@@ -175,4 +176,9 @@ class Gripper:
             raise SettingsError(
                 f"unknown gripper dimensions {sorted(unknown)}; known: {sorted(names)}"
             )
+        bad = {
+            k: v for k, v in data.items() if isinstance(v, bool) or not isinstance(v, int | float)
+        }
+        if bad:
+            raise SettingsError(f"gripper dimensions must be numbers in metres; got {bad}")
         return cls(**{k: float(v) for k, v in data.items()})

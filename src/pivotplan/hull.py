@@ -142,6 +142,9 @@ def simplify_hull(points: np.ndarray, bound: float) -> tuple[np.ndarray, float]:
             continue
         eq = hull.equations
         plane = points @ eq[:, :3].T + eq[:, 3]  # (k, f) signed distance to facet planes
+        # Chosen points span P^; rounding may put them a hair outside their own facets,
+        # which must not make them "farthest" again (an endless loop for tiny bounds).
+        plane[chosen] = -np.inf
         # Quickhull step: the farthest point beyond each facet, if beyond the bound.
         best = np.argmax(plane, axis=0)
         far = best[plane[best, np.arange(len(eq))] > bound]
@@ -151,6 +154,7 @@ def simplify_hull(points: np.ndarray, bound: float) -> tuple[np.ndarray, float]:
         # Every point is within the bound of every facet plane; the exact distance
         # can still exceed it near edges and corners of P^.
         dist = points_to_convex_hull_distance(points, points[idx])
+        dist[chosen] = 0.0
         worst = float(dist.max())
         if worst <= bound:
             return idx, worst

@@ -200,6 +200,13 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, settings: MeshSettings) 
         raise MeshError("the mesh has faces that index missing vertices; re-export the file")
 
     raw_faces = len(faces)
+    # Vertices no face uses (OFF and PLY files may carry them) must not count
+    # towards the object's size or its normalisation.
+    used = np.unique(faces)
+    if len(used) < len(vertices):
+        remap = np.full(len(vertices), -1)
+        remap[used] = np.arange(len(used))
+        vertices, faces = vertices[used], remap[faces]
 
     mesh_to_object = _mesh_to_object(vertices, settings)
     v_obj = vertices @ mesh_to_object[:3, :3].T + mesh_to_object[:3, 3]
@@ -367,15 +374,20 @@ def _orient_outward(mesh: trimesh.Trimesh, watertight: bool, repairs: list[str])
         )
         faces = mesh.faces.copy()
         flipped = 0
-        # Each closed body is oriented on its own (a mug may have an inner liner).
-        for lab in np.unique(labels):
-            sel = labels == lab
-            if _signed_volume(mesh.vertices, faces[sel]) < 0:
+        # Each closed body is oriented on its own: outward, unless it lies inside an
+        # odd number of other bodies, in which case it bounds a cavity (inward).
+        bodies = [np.flatnonzero(labels == lab) for lab in np.unique(labels)]
+        depth = _nesting_depth(mesh.vertices, faces, bodies)
+        for sel, dep in zip(bodies, depth, strict=True):
+            want = -1.0 if dep % 2 else 1.0
+            if want * _signed_volume(mesh.vertices, faces[sel]) < 0:
                 faces[sel] = faces[sel][:, ::-1]
                 flipped += 1
         if flipped:
             mesh.faces = faces
-            repairs.append(f"inverted the winding of {flipped} inside-out bodies (negative volume)")
+            repairs.append(
+                f"inverted the winding of {flipped} bodies (inside out, or cavities wound outward)"
+            )
         return
     # An open surface has no volume sign to trust, and exporters that leave holes
     # often leave flipped faces too: orient every face by asking, with rays, which
@@ -388,6 +400,21 @@ def _orient_outward(mesh: trimesh.Trimesh, watertight: bool, repairs: list[str])
         faces[inward] = faces[inward][:, ::-1]
         mesh.faces = faces
         repairs.append(f"flipped {int(inward.sum())} faces whose normals pointed into the object")
+
+
+def _nesting_depth(vertices: np.ndarray, faces: np.ndarray, bodies: list) -> list[int]:
+    """How many other closed bodies contain each body (ray parity on one of its vertices)."""
+    if len(bodies) == 1 or len(bodies) > 64:  # many bodies: assume none nests (cheap, usual)
+        return [0] * len(bodies)
+    probes = np.array([vertices[faces[sel[0], 0]] for sel in bodies])
+    depth = [0] * len(bodies)
+    for j, sel in enumerate(bodies):
+        other = trimesh.Trimesh(vertices, faces[sel], process=False)
+        inside = contains_points(other, probes)
+        for i in range(len(bodies)):
+            if i != j and inside[i]:
+                depth[i] += 1
+    return depth
 
 
 def _signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:

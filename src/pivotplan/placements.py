@@ -104,7 +104,13 @@ def merge_coplanar_faces(
     normals = np.zeros((g, 3))
     np.add.at(normals, labels, cross)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    offsets = np.array([np.max(vertices @ normals[k]) for k in range(g)])
+    # Each group's plane offset from its own triangles (area-weighted): on a convex
+    # polytope a face plane supports the whole polytope, so no search is needed.
+    weight = np.zeros(g)
+    offsets = np.zeros(g)
+    np.add.at(weight, labels, area2)
+    np.add.at(offsets, labels, area2 * np.einsum("ij,ij->i", normals[labels], tri[:, 0]))
+    offsets /= weight
     return labels, normals, offsets
 
 
@@ -162,30 +168,51 @@ def compute_placements(
     """
     size = float(np.linalg.norm(np.ptp(hull_vertices, axis=0)))
     tol = 1e-6 * size if tol is None else tol
-    _, normals, offsets = merge_coplanar_faces(hull_vertices, hull_faces, tol=tol)
+    labels, normals, offsets = merge_coplanar_faces(hull_vertices, hull_faces, tol=tol)
     # The real face in each plane: every hull vertex within the tolerance of it (this
     # also joins groups whose normals differ by rounding but whose vertices agree).
-    on_face = hull_vertices @ normals.T >= offsets - tol  # (k, g)
-    count = on_face.sum(axis=0)
-    centroid = (on_face.T @ hull_vertices) / count[:, None]
-    radius = np.sqrt(
-        np.max(on_face * np.sum((hull_vertices[:, None, :] - centroid[None]) ** 2, axis=2), axis=0)
-    )
     # Cheap rejection first: a face whose bounding circle (about its vertex centroid)
     # does not contain the projected centre of mass with the margin cannot hold it.
+    # Faces are taken in blocks so memory stays bounded on hulls of many facets.
+    g = len(normals)
     c_proj = com - (normals @ com - offsets)[:, None] * normals
-    candidates = np.flatnonzero(
-        (count >= 3) & (np.linalg.norm(c_proj - centroid, axis=1) < radius - margin)
-    )
+    # Coarser still: the bounding circle of each group's own triangles, tripled to
+    # allow for nearly coplanar neighbours that the exact test below would join.
+    lab_v = np.repeat(labels, 3)
+    xyz_v = hull_vertices[hull_faces.ravel()]
+    n_v = np.bincount(lab_v, minlength=g).astype(float)
+    cen = np.zeros((g, 3))
+    np.add.at(cen, lab_v, xyz_v)
+    cen /= n_v[:, None]
+    rad = np.zeros(g)
+    np.maximum.at(rad, lab_v, np.linalg.norm(xyz_v - cen[lab_v], axis=1))
+    maybe = np.flatnonzero(np.linalg.norm(c_proj - cen, axis=1) < 3.0 * rad + tol - margin)
+    keep = np.zeros(g, dtype=bool)
+    block = max(1, int(2e6 // max(len(hull_vertices), 1)))
+    for s0 in range(0, len(maybe), block):
+        sl = maybe[s0 : s0 + block]
+        on = hull_vertices @ normals[sl].T >= offsets[sl] - tol  # (k, b)
+        count = on.sum(axis=0)
+        centroid = (on.T @ hull_vertices) / np.maximum(count, 1)[:, None]
+        sq = (
+            np.sum(hull_vertices**2, axis=1)[:, None]
+            - 2.0 * hull_vertices @ centroid.T
+            + np.sum(centroid**2, axis=1)[None]
+        )
+        radius = np.sqrt(np.maximum(np.max(np.where(on, sq, 0.0), axis=0), 0.0))
+        keep[sl] = (count >= 3) & (np.linalg.norm(c_proj[sl] - centroid, axis=1) < radius - margin)
     found = []
     seen = set()
-    for k in candidates:
-        key = on_face[:, k].tobytes()
+    for k in np.flatnonzero(keep):
+        n, h = normals[k], offsets[k]
+        # The real face: every hull vertex within the tolerance of the plane (this also
+        # joins groups whose normals differ by rounding but whose vertices agree).
+        on_face = hull_vertices @ n >= h - tol
+        key = on_face.tobytes()
         if key in seen:
             continue
         seen.add(key)
-        n, h = normals[k], offsets[k]
-        pts = hull_vertices[on_face[:, k]]
+        pts = hull_vertices[on_face]
         u = perpendicular(n)
         v = np.cross(n, u)  # (u, v, n) right-handed: counter-clockwise seen from outside
         poly2 = convex_polygon_2d(np.column_stack([pts @ u, pts @ v]))

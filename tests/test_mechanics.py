@@ -1,0 +1,49 @@
+import numpy as np
+import pytest
+
+from pivotplan.mechanics import ContactSet, pivot_plane, sliding_possible, stable_pivot
+
+
+def _contact(lo, hi, y=0.0):
+    return ContactSet(np.array([lo], float), np.array([hi], float), np.array([y], float))
+
+
+@pytest.mark.parametrize(
+    "q, expected",
+    [(2.0, True), (-1.0, True), (0.5, False), (1.0, False), (0.0, False)],
+)
+def test_theorem1_by_hand(q, expected):
+    # O at x = 0, C at x = 1: stable unless Q lies between them (closed interval).
+    assert stable_pivot(np.array([q]), np.array([1.0]), _contact(0.0, 0.0))[0] == expected
+
+
+def test_theorem1_robust_to_the_contact_set_and_margins():
+    c = np.array([1.0])
+    assert stable_pivot(np.array([-0.05]), c, _contact(0.0, 0.0))[0]
+    # The real contact may be anywhere in [-0.1, 0.1]: Q = -0.05 could be between.
+    assert not stable_pivot(np.array([-0.05]), c, _contact(-0.1, 0.1))[0]
+    assert stable_pivot(np.array([1.2]), c, _contact(-0.1, 0.1))[0]
+    assert not stable_pivot(np.array([1.2]), c, _contact(-0.1, 0.1), com_margin=0.3)[0]
+    assert not stable_pivot(np.array([1.2]), c, _contact(-0.1, 0.1), grasp_margin=0.25)[0]
+
+
+def test_pivot_plane_of_a_horizontal_axis():
+    plane = pivot_plane(np.array([1.0, 0, 0]))
+    assert plane.s == pytest.approx(1.0)
+    assert np.allclose(plane.x, [0, -1, 0]) and np.allclose(plane.y, [0, 0, 1])
+    tilted = pivot_plane(np.array([np.sqrt(0.5), 0, np.sqrt(0.5)]))
+    assert tilted.s == pytest.approx(np.sqrt(0.5))
+    assert abs(tilted.x @ [0, 0, 1]) < 1e-12  # x stays horizontal
+
+
+def test_theorem2_friction_cone_by_hand():
+    plane = pivot_plane(np.array([1.0, 0, 0]))
+    o = _contact(0.0, 0.0, 0.0)
+    # mu = 0.5: the cone at O holds |dx| <= 0.5 dy.
+    assert sliding_possible(np.array([1.0]), np.array([1.0]), o, 0.5, plane)[0]
+    assert not sliding_possible(np.array([0.4]), np.array([1.0]), o, 0.5, plane)[0]
+    # A wide contact set: the nearest possible contact decides.
+    assert not sliding_possible(np.array([1.0]), np.array([1.0]), _contact(0.0, 0.8), 0.5, plane)[0]
+    # A steep axis leaves no cone in the plane: sliding is always possible.
+    steep = pivot_plane(np.array([np.sqrt(0.5), 0, np.sqrt(0.5)]))
+    assert sliding_possible(np.array([0.0]), np.array([1.0]), o, 0.5, steep)[0]
