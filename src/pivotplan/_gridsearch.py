@@ -129,13 +129,33 @@ def _relax(c, feasible):
 
 
 @njit(cache=True)
+def _frame(theta_deg, x_obj, ref, side, out):
+    """Gripper-to-object rotation at relative angle ``theta_deg`` (columns x, y, z)."""
+    t = theta_deg * math.pi / 180.0
+    c = math.cos(t)
+    s = math.sin(t)
+    for r in range(3):
+        out[r, 2] = c * ref[r] + s * side[r]
+        out[r, 0] = x_obj[r]
+    # y = z x x
+    out[0, 1] = out[1, 2] * out[2, 0] - out[2, 2] * out[1, 0]
+    out[1, 1] = out[2, 2] * out[0, 0] - out[0, 2] * out[2, 0]
+    out[2, 1] = out[0, 2] * out[1, 0] - out[1, 2] * out[0, 0]
+
+
+@njit(cache=True)
 def grid_search(
     feasible,
     stable,
     d,
-    i0,
+    sources,
     delta,
     exact_goal,
+    goal_cells,
+    theta0,
+    x_obj,
+    ref,
+    side,
     R_col,
     R_f,
     F_f,
@@ -156,21 +176,31 @@ def grid_search(
     Parameters
     ----------
     feasible : (J+1, n) bool
-        Usable cells; row i is the gripper turned by ``i - row0`` degrees from the start.
+        Usable cells; row i is the gripper turned by ``i - row0`` degrees about the
+        grasp axis from the reference gripper orientation.
     stable : (J+1,) bool
         Pivoting is stable in the column.
     d : int
         Direction of object rotation, +1 or -1.
-    i0 : int
-        Start row.
+    sources : (n,) bool
+        Rows of column 0 the path may start from (the start gripper angle, or every
+        usable angle when the object starts in a placement).
     delta : float
-        Final minus start relative angle, degrees.
+        Single goal: final minus reference relative angle, degrees (goal_cells empty).
     exact_goal : bool
         Whether ``delta`` is a whole number of degrees.
+    goal_cells : (J+1, n) bool
+        Goal set: cells whose relative angle is usable in the goal placement (shape
+        (0, 0) for the single goal).
+    theta0 : float
+        Relative angle of row ``row0`` in column 0, degrees; cell (j, i) has
+        ``theta0 + (i - row0) - d j``.
+    x_obj, ref, side : (3,) float
+        The grasp's gripper x, and z at angle 0 and 90 degrees, object frame.
     R_col : (J+1, 3, 3) float
         Object rotation per column.
     R_f, F_f : (3, 3) float
-        Final object rotation and final gripper-to-object rotation.
+        Final object rotation and, for the single goal, the final gripper-to-object rotation.
     hull, hausdorff, corners, center
         Simplified hull vertices (object frame) and its Hausdorff distance, gripper
         box corners (gripper frame), grasp centre (object frame).
@@ -178,7 +208,6 @@ def grid_search(
     bound : float
         Cost of the best path found so far (prunes).
     row0 : int
-        Row of the start gripper angle.
 
     Returns
     -------
@@ -186,14 +215,16 @@ def grid_search(
         Total cost (gripper rotation, stage 2 included) or inf.
     j_goal, r_goal : int
     goal_psi : float
-    pre, post : (J+1, 360) float
+        Gripper angle (degrees from the reference) at the end of stage 1.
+    pre, post : (J+1, n) float
         Cost tables (before and after turning within columns), for backtracking.
     reached, stage2_code : int
-        Goal cells reached, and the last stage-2 failure code.
+        Goal cells tried, and the last stage-2 failure code.
     """
     J1, nr = feasible.shape
     pre = np.full((J1, nr), _INF)
     post = np.full((J1, nr), _INF)
+    goal_set = goal_cells.shape[0] > 0
     best = bound
     j_goal = -1
     r_goal = -1
@@ -201,10 +232,16 @@ def grid_search(
     reached = 0
     code2 = 0
     c = np.full(nr, _INF)
-    if not feasible[0, i0]:
+    any_source = False
+    for i in range(nr):
+        if sources[i] and feasible[0, i]:
+            c[i] = 0.0
+            any_source = True
+    if not any_source:
         return _INF, -1, -1, 0.0, pre, post, 0, 0
-    c[i0] = 0.0
     t = np.empty(nr)
+    F = np.empty((3, 3))
+    tried = np.zeros(nr, dtype=np.bool_)
     for j in range(J1):
         if j > 0:
             if stable[j - 1] and stable[j]:
@@ -234,40 +271,83 @@ def grid_search(
                 cmin = c[i]
         if cmin >= best:
             break
-        g = (delta + d * j + 180.0) % 360.0 - 180.0
-        r = int(round(g)) + row0
-        if r < 0 or r >= nr or c[r] == _INF:
-            continue
-        if (not exact_goal) and (not stable[j]):
-            continue
-        total0 = c[r] + abs(g - (r - row0))
-        if total0 >= best:
-            continue
         _, angle0 = relative_axis_angle(R_col[j], R_f)
-        if total0 + angle0 * 180.0 / math.pi >= best:
+        roll0 = angle0 * 180.0 / math.pi
+        if cmin + roll0 >= best:
             continue
-        reached += 1
-        code, angle = rolling_feasible(
-            R_col[j],
-            R_f,
-            F_f,
-            hull,
-            hausdorff,
-            corners,
-            center,
-            cos_tilt,
-            clearance,
-            z_min,
-            z_max,
-            step,
-        )
-        if code != 0:
-            code2 = code
+        if not goal_set:
+            g = (delta + d * j + 180.0) % 360.0 - 180.0
+            r = int(round(g)) + row0
+            if r < 0 or r >= nr or c[r] == _INF:
+                continue
+            if (not exact_goal) and (not stable[j]):
+                continue
+            total0 = c[r] + abs(g - (r - row0))
+            if total0 + roll0 >= best:
+                continue
+            reached += 1
+            code, angle = rolling_feasible(
+                R_col[j],
+                R_f,
+                F_f,
+                hull,
+                hausdorff,
+                corners,
+                center,
+                cos_tilt,
+                clearance,
+                z_min,
+                z_max,
+                step,
+            )
+            if code != 0:
+                code2 = code
+                continue
+            total = total0 + angle * 180.0 / math.pi
+            if total < best:
+                best = total
+                j_goal = j
+                r_goal = r
+                goal_psi = g
             continue
-        total = total0 + angle * 180.0 / math.pi
-        if total < best:
-            best = total
-            j_goal = j
-            r_goal = r
-            goal_psi = g
+        # Goal set: try the reachable goal cells of this column, cheapest first.
+        for i in range(nr):
+            tried[i] = False
+        while True:
+            r = -1
+            rc = _INF
+            for i in range(nr):
+                if goal_cells[j, i] and not tried[i] and c[i] < rc:
+                    rc = c[i]
+                    r = i
+            if r < 0 or rc + roll0 >= best:
+                break
+            tried[r] = True
+            reached += 1
+            theta = theta0 + (r - row0) - d * j
+            _frame(theta, x_obj, ref, side, F)
+            code, angle = rolling_feasible(
+                R_col[j],
+                R_f,
+                F,
+                hull,
+                hausdorff,
+                corners,
+                center,
+                cos_tilt,
+                clearance,
+                z_min,
+                z_max,
+                step,
+            )
+            if code != 0:
+                code2 = code
+                continue
+            total = rc + angle * 180.0 / math.pi
+            if total < best:
+                best = total
+                j_goal = j
+                r_goal = r
+                goal_psi = float(r - row0)
+            break
     return best, j_goal, r_goal, goal_psi, pre, post, reached, code2

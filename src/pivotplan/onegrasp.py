@@ -223,8 +223,11 @@ def plan_pivoting(
     R_s: np.ndarray,
     G_s: np.ndarray,
     R_f: np.ndarray,
-    G_f: np.ndarray,
+    G_f: np.ndarray | None,
     lim: Limits,
+    *,
+    start_table: np.ndarray | None = None,
+    goal_table: np.ndarray | None = None,
 ) -> OneGraspResult:
     """Plan stage 1 (pivot/roll about the fixed grasp axis) and stage 2 (rolling).
 
@@ -234,53 +237,76 @@ def plan_pivoting(
         Provides ``hull_vertices`` (P), ``simplified_vertices`` (P^) and ``com``.
     gf : GraspFrame
     R_s, G_s : (3, 3) float
-        Start object-to-world and gripper-to-world rotations (gripper on the grasp).
-    R_f, G_f : (3, 3) float
-        Goal rotations.
+        Start object-to-world rotation, and a gripper-to-world rotation on the grasp:
+        the start itself, or (with ``start_table``) the reference of the grid rows.
+    R_f : (3, 3) float
+        Goal object rotation.
+    G_f : (3, 3) float or None
+        Goal gripper rotation (None with ``goal_table``).
     lim : Limits
+    start_table : (360,) bool, optional
+        The object starts in a placement and may be grasped at any of these relative
+        angles (degrees): the search starts from all of them at once.
+    goal_table : (360,) bool, optional
+        The object ends in a placement and may be released at any of these angles.
 
     Returns
     -------
     OneGraspResult
     """
+    from ._gridsearch import grid_search
+
     n = R_s @ gf.x_obj
     plane = pivot_plane(n)
-    theta_s = np.degrees(gf.angle(R_s.T @ G_s))
-    F_f = R_f.T @ G_f
-    theta_f = np.degrees(gf.angle(F_f))
+    theta_s = float(np.degrees(gf.angle(R_s.T @ G_s)))
+    if goal_table is None:
+        F_f = R_f.T @ G_f
+        theta_f = float(np.degrees(gf.angle(F_f)))
+    else:
+        F_f = np.eye(3)
+        theta_f = theta_s
+    if start_table is None:
+        t_ok, c_ok, w_ok = _held_ok(ctx, gf, R_s[None], G_s[None], lim)
+        if not bool(gf.free_at(theta_s)):
+            return OneGraspResult(None, "the start gripper angle collides with the object", "start")
+        if not (t_ok[0] and c_ok[0] and w_ok[0]):
+            why = "tilt limit" if not t_ok[0] else ("table" if not c_ok[0] else "workspace height")
+            return OneGraspResult(None, f"the start state violates the {why}", "start")
 
-    # --- the start must itself be a valid held state
-    t_ok, c_ok, w_ok = _held_ok(ctx, gf, R_s[None], G_s[None], lim)
-    if not bool(gf.free_at(theta_s)):
-        return OneGraspResult(None, "the start gripper angle collides with the object", "start")
-    if not (t_ok[0] and c_ok[0] and w_ok[0]):
-        why = "tilt limit" if not t_ok[0] else ("table" if not c_ok[0] else "workspace height")
-        return OneGraspResult(None, f"the start state violates the {why}", "start")
-
-    # Rows: gripper angles about the axis, relative to the start, inside the tilt band.
-    # The band is one interval of width < 180 degrees containing the start (tilt is
-    # a cosine of the angle), so rows never wrap around.
+    # Rows: gripper angles about the axis, relative to G_s, inside the tilt band.
+    # The band is one interval of width < 180 degrees (tilt is the arccos of a
+    # cosine of the angle), so rows never wrap around.
     all_rows = np.arange(-180, 180)
     band_all = tilt_of(matrix_from_axis_angle(n, all_rows * _DEG) @ G_s) <= lim.tilt + 1e-9
     inside = np.flatnonzero(band_all)
-    lo = int(inside.min())
-    hi = int(inside.max())
+    if len(inside) == 0:
+        return OneGraspResult(
+            None, "the grasp axis leaves no gripper angle within the tilt limit", "middle"
+        )
+    lo, hi = int(inside.min()), int(inside.max())
     rows = all_rows[lo : hi + 1]
     R_psi = matrix_from_axis_angle(n, rows * _DEG) @ G_s  # (r, 3, 3) gripper per row
     band = band_all[lo : hi + 1]
     low_off = (R_psi @ gf.corners.T)[:, 2, :].min(axis=1)
     i0 = 180 - lo
-    delta = float(theta_f - theta_s)
+    delta = theta_f - theta_s
     exact_goal = abs(delta - np.rint(delta)) < 1e-6
-    # Collision-free lookup per row offset: the relative angle of cell (j, i) is
-    # theta_s + (i - 180) - d j, so one table shifted per column serves the grid.
-    base = np.floor(theta_s)
+    # The relative angle of cell (j, i) is theta_s + (i - i0) - d j: one lookup table
+    # per grasp, indexed by the floor of that angle, serves the whole grid.
+    base = int(np.floor(theta_s))
     frac = theta_s - base
-    table = gf.free_at(np.arange(360) + frac)  # entry k: relative angle k + frac
+    free_table = gf.free_at(np.arange(360) + frac)  # entry k: relative angle k + frac
+    if start_table is not None:
+        sources = _lookup(start_table, frac)[(base + rows) % 360]
+    else:
+        sources = rows == 0
+    goal_lookup = _lookup(goal_table, frac) if goal_table is not None else None
     J = lim.max_turn_deg
     jj = np.arange(J + 1)
     gravity_ok = plane.s >= lim.min_gravity_share
-    from ._gridsearch import grid_search
+    ref = np.ascontiguousarray(gf.reference, dtype=float)
+    side = np.ascontiguousarray(gf.side, dtype=float)
+    x_obj = np.ascontiguousarray(gf.x_obj, dtype=float)
 
     best = (np.inf, None)
     reached = 0
@@ -301,31 +327,39 @@ def plan_pivoting(
             )
         else:
             stable = np.zeros(J + 1, dtype=bool)
-        idx = (int(base) + rows[None, :] - d * jj[:, None]) % 360  # floor of each cell's angle
+        idx = (base + rows[None, :] - d * jj[:, None]) % 360  # floor of each cell's angle
         feasible = (
             band[None, :]
             & col_ok[:, None]
             & (h[:, None] + low_off[None, :] >= lim.table_clearance - 1e-12)
-            & table[idx]
+            & free_table[idx]
+        )
+        goal_cells = (
+            feasible & goal_lookup[idx] if goal_lookup is not None else np.zeros((0, 0), bool)
         )
         cost, j, r, goal_psi, pre, post, n_reached, code = grid_search(
             feasible,
             stable,
             int(d),
-            int(i0),
+            sources,
             float(delta),
             bool(exact_goal),
+            goal_cells,
+            float(theta_s),
+            x_obj,
+            ref,
+            side,
             R_col,
             R_f,
             F_f,
             ctx.simplified_vertices,
-            lim.hausdorff,
+            float(lim.hausdorff),
             gf.corners,
             gf.center,
             float(np.cos(lim.tilt)),
-            lim.table_clearance,
-            lim.z_min,
-            lim.z_max,
+            float(lim.table_clearance),
+            float(lim.z_min),
+            float(lim.z_max),
             _DEG,
             float(best[0]),
             int(i0),
@@ -357,24 +391,25 @@ def plan_pivoting(
         return OneGraspResult(None, f"gripper rotation planning: {why}", "middle")
 
     d, j, r, goal_psi, pre, post, feasible, stable = best[1]
-    cells = _backtrack(j, r, d, i0, pre, post, feasible, stable)
+    cells = _backtrack(j, r, d, pre, post, feasible, stable)
     phis = np.array([cj for cj, _ in cells], dtype=float) * d
     psis = np.array([ci - i0 for _, ci in cells], dtype=float)
     modes = ["pivot"]
-    for (j0, i0_), (j1, i1) in zip(cells[:-1], cells[1:], strict=True):
-        modes.append("roll" if (j1 - j0) == 1 and (i1 - i0_) == d else "pivot")
+    for (j0, r0), (j1, r1) in zip(cells[:-1], cells[1:], strict=True):
+        modes.append("roll" if (j1 - j0) == 1 and (r1 - r0) == d else "pivot")
     if abs(goal_psi - psis[-1]) > 1e-9:  # the last fraction of a degree, pivoting
         phis = np.append(phis, phis[-1])
         psis = np.append(psis, goal_psi)
         modes.append("pivot")
     R1 = matrix_from_axis_angle(n, phis * _DEG) @ R_s
     G1 = matrix_from_axis_angle(n, psis * _DEG) @ G_s
+    if goal_table is not None:
+        F_f = R1[-1].T @ G1[-1]  # released at the relative angle the path ends with
     R2, G2, angle2 = rolling_motion(R1[-1], R_f, F_f)
     R_obj = np.concatenate([R1, R2[1:]])
     R_grp = np.concatenate([G1, G2[1:]])
-    if len(R2) > 1:
-        G_end = R_f @ F_f
-        R_grp[-1] = G_end
+    if len(R2) > 1 and G_f is not None and goal_table is None:
+        R_grp[-1] = G_f
     modes += ["roll"] * (len(R2) - 1)
     # State 0 takes the mode of the motion that leaves it.
     modes[0] = modes[1] if len(modes) > 1 else "roll"
@@ -382,11 +417,20 @@ def plan_pivoting(
     return OneGraspResult(Motion(R_obj, R_grp, tuple(modes)), gripper_rotation_deg=rotation)
 
 
-def _backtrack(j, i, d, i0, pre, post, feasible, stable):
+def _lookup(table: np.ndarray, frac: float) -> np.ndarray:
+    """A per-degree table read at angles ``k + frac``: both neighbours must hold."""
+    t = np.asarray(table, dtype=bool)
+    if abs(frac) < 1e-6 or abs(frac - 1.0) < 1e-6:
+        return t.copy() if abs(frac) < 1e-6 else np.roll(t, -1)
+    return t & np.roll(t, -1)
+
+
+def _backtrack(j, i, d, pre, post, feasible, stable):
+    """Walk the cost tables back from the goal cell to a zero-cost start cell."""
     n_rows = feasible.shape[1]
     cells = [(j, i)]
     guard = 0
-    while not (j == 0 and i == i0):
+    while not (j == 0 and pre[0, i] == 0.0):
         guard += 1
         if guard > 10_000_000:  # pragma: no cover - a broken table would loop
             raise RuntimeError("gripper rotation path reconstruction did not terminate")

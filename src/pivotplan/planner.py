@@ -245,24 +245,35 @@ def _warm_up() -> None:
 
     eye = np.eye(3)
     z3 = np.zeros((1, 3))
-    args = (np.ones((2, 3), dtype=bool), np.ones(2, dtype=bool), 1, 1, 0.0, True)
-    grid_search(
-        *args,
-        np.stack([eye, eye]),
-        eye,
-        eye,
-        z3,
-        0.0,
-        z3,
-        np.zeros(3),
-        0.0,
-        0.0,
-        -1.0,
-        1.0,
-        0.1,
-        np.inf,
-        1,
-    )
+    v3 = np.array([1.0, 0.0, 0.0])
+    for goals in (np.zeros((0, 0), dtype=bool), np.ones((2, 3), dtype=bool)):
+        grid_search(
+            np.ones((2, 3), dtype=bool),
+            np.ones(2, dtype=bool),
+            1,
+            np.ones(3, dtype=bool),
+            0.0,
+            True,
+            goals,
+            0.0,
+            v3,
+            v3,
+            v3,
+            np.stack([eye, eye]),
+            eye,
+            eye,
+            z3,
+            0.0,
+            z3,
+            np.zeros(3),
+            0.0,
+            0.0,
+            -1.0,
+            1.0,
+            0.1,
+            np.inf,
+            1,
+        )
 
 
 @dataclass
@@ -534,39 +545,41 @@ def _edge_pairs(ctx, model, a, b, gf, state, lim, planner, goal, INIT, FINAL):
         for theta in thetas:
             G_s = state.G if a == INIT else frame(R_s, theta)
             if b == FINAL:
-                pairs.append((G_s, *goal))
+                pairs.append((G_s, *goal, None, None))
             else:
                 k = int(np.rint(theta)) % 360
                 if abs(theta - np.rint(theta)) < 1e-6 and tilt_b[k] <= lim.tilt:
-                    pairs.append((G_s, R_b, frame(R_b, k)))
+                    pairs.append((G_s, R_b, frame(R_b, k), None, None))
         return pairs
+    # Pivoting: the grid search takes every usable angle at a placement at once.
+    start_table = None
     if a == INIT:
-        starts = [state.G]
+        G_s = state.G
     else:
-        tilt = ctx.usable_tilt(gf, a)
-        order = np.argsort(tilt, kind="stable")
-        starts = [frame(R_s, k) for k in order[tilt[order] <= lim.tilt][:n_c]]
-    pairs = []
-    for G_s in starts:
-        if b == FINAL:
-            pairs.append((G_s, *goal))
-            continue
-        theta_s = np.degrees(gf.angle(R_s.T @ G_s))
-        ok = np.flatnonzero(tilt_b <= lim.tilt)
-        # Fewest degrees of pivoting first: the usable angle closest to the start.
-        diff = np.abs((ok - theta_s + 180) % 360 - 180)
-        for k in ok[np.argsort(diff, kind="stable")][:n_c]:
-            pairs.append((G_s, R_b, frame(R_b, k)))
-    return pairs
+        tilt_a = ctx.usable_tilt(gf, a)
+        if not np.any(tilt_a <= lim.tilt):
+            return []
+        start_table = tilt_a <= lim.tilt
+        G_s = frame(R_s, int(np.argmin(tilt_a)))
+    if b == FINAL:
+        return [(G_s, goal[0], goal[1], start_table, None)]
+    if not np.any(tilt_b <= lim.tilt):
+        return []
+    return [(G_s, R_b, None, start_table, tilt_b <= lim.tilt)]
 
 
 def _plan_edge(ctx, model, a, b, gf, state, one_grasp, lim, search, planner, goal, INIT, FINAL):
     pairs = _edge_pairs(ctx, model, a, b, gf, state, lim, planner, goal, INIT, FINAL)
-    for G_s, R_g, G_g in pairs:
+    for G_s, R_g, G_g, start_table, goal_table in pairs:
         if search.attempts >= ctx.settings.max_attempts:
             return None
         search.attempts += 1
-        res: OneGraspResult = one_grasp(ctx, gf, state.R, G_s, R_g, G_g, lim)
+        if start_table is None and goal_table is None:
+            res: OneGraspResult = one_grasp(ctx, gf, state.R, G_s, R_g, G_g, lim)
+        else:
+            res = one_grasp(
+                ctx, gf, state.R, G_s, R_g, G_g, lim, start_table=start_table, goal_table=goal_table
+            )
         if res.motion is None:
             search.last_reason = res.reason
             continue

@@ -1,0 +1,159 @@
+"""The online planner: analytic cases on a box, and sampled problems on a real object."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+import pivotplan
+from pivotplan.check import check_plan
+from pivotplan.plan import Plan, PlanStatus
+from pivotplan.planner import PlannerSettings, PlanningContext, plan
+from pivotplan.problem import GraspState, Problem, problem_from_dict
+from pivotplan.rotations import matrix_from_axis_angle, quaternion_from_matrix
+from pivotplan.sampling import feasible_configurations, sample_problems
+
+from .conftest import needs_dexnet
+
+
+@pytest.fixture(scope="module")
+def box_model(tmp_path_factory):
+    path = tmp_path_factory.mktemp("box") / "box.stl"
+    trimesh.creation.box(extents=[0.08, 0.05, 0.04]).export(path)
+    return pivotplan.prepare(path, cache=False)
+
+
+def _state(model, R, g, k):
+    F = model.grasps.grp2obj_rotations(g, np.array([np.radians(k)]))[0]
+    return GraspState(quaternion_from_matrix(R), model.grasps.p1[g], model.grasps.p2[g], quaternion_from_matrix(R @ F))
+
+
+def _first_feasible(model, R, tilt_deg=40):
+    options = feasible_configurations(model, R, np.radians(tilt_deg))
+    assert len(options), "the test object must have a usable grasp here"
+    # Prefer a palm-down grasp (smallest tilt) for a clear, deterministic case.
+    from pivotplan.regrasp import gripper_tilt
+
+    tilt = gripper_tilt(R, model.grasps, np.radians(np.arange(360)))
+    g, k = min(options, key=lambda gk: tilt[gk[0], gk[1]])
+    return int(g), int(k)
+
+
+def _assert_valid(model, p):
+    report = check_plan(p, model.mesh.vertices, model.mesh.faces)
+    assert report.ok, report.violations[:5]
+
+
+def test_nothing_to_do(box_model):
+    R = np.eye(3)
+    g, k = _first_feasible(box_model, R)
+    s = _state(box_model, R, g, k)
+    p = plan(box_model, Problem("same", s, s, 40.0))
+    assert p.status is PlanStatus.SOLVED
+    assert p.stats["grasp_changes"] == 0 and p.stats["gripper_rotation_deg"] == pytest.approx(0, abs=1e-6)
+    _assert_valid(box_model, p)
+
+
+def test_turning_about_the_vertical_is_pure_rolling(box_model):
+    R = np.eye(3)
+    g, k = _first_feasible(box_model, R)
+    yaw = matrix_from_axis_angle(np.array([0, 0, 1.0]), np.radians(30))
+    prob = Problem("yaw", _state(box_model, R, g, k), _state(box_model, yaw @ R, g, k), 40.0)
+    for planner in ("pivoting", "pick_and_place"):
+        p = plan(box_model, prob, planner)
+        assert p.solved, p.reason
+        _assert_valid(box_model, p)
+        assert p.stats["grasp_changes"] == 0
+    p = plan(box_model, prob, "pivoting")
+    assert {w.mode for w in p.waypoints} == {"roll"}
+    assert p.stats["gripper_rotation_deg"] == pytest.approx(30, abs=0.01)
+    assert plan(box_model, prob, "pick_and_place").stats["breaking_contacts"] == 1  # the lift
+
+
+def test_changing_the_relative_angle_needs_pivoting_or_a_regrasp(box_model):
+    R = np.eye(3)
+    g, k = _first_feasible(box_model, R, tilt_deg=20)
+    prob = Problem("turn", _state(box_model, R, g, k), _state(box_model, R, g, (k + 15) % 360), 20.0)
+    p = plan(box_model, prob, "pivoting")
+    assert p.solved, p.reason
+    _assert_valid(box_model, p)
+    assert p.stats["grasp_changes"] == 0  # one grasp suffices: the object pivots in the fingers
+    assert "pivot" in {w.mode for w in p.waypoints}
+    assert p.stats["gripper_rotation_deg"] >= 15 - 1e-6
+    pp = plan(box_model, prob, "pick_and_place")
+    if pp.solved:  # pick-and-place can only do it by putting the object down and regrasping
+        assert pp.stats["grasp_changes"] >= 1
+        _assert_valid(box_model, pp)
+
+
+def test_infeasible_and_bad_problems_say_why(box_model):
+    R = np.eye(3)
+    g, k = _first_feasible(box_model, R, tilt_deg=40)
+    s = _state(box_model, R, g, k)
+    from pivotplan.regrasp import gripper_tilt
+
+    tilt = np.degrees(gripper_tilt(R, box_model.grasps, np.radians(np.arange(360))))[g]
+    steep = int(np.argmax(np.where(box_model.collision_free[g], tilt, -1)))
+    p = plan(box_model, Problem("tilt", _state(box_model, R, g, steep), s, 10.0))
+    assert p.status is PlanStatus.INFEASIBLE and "over the limit" in p.reason and not p.waypoints
+    wide = GraspState(s.object_quat_wxyz, np.array([-1.0, 0, 0]), np.array([1.0, 0, 0]), s.gripper_quat_wxyz)
+    p = plan(box_model, Problem("wide", wide, s, 40.0))
+    assert p.status is PlanStatus.ERROR and "more than the gripper opens" in p.reason
+
+
+def test_plan_files_round_trip_and_follow_the_contract(box_model, tmp_path):
+    R = np.eye(3)
+    g, k = _first_feasible(box_model, R)
+    yaw = matrix_from_axis_angle(np.array([0, 0, 1.0]), np.radians(50))
+    prob = problem_from_dict(Problem("rt", _state(box_model, R, g, k), _state(box_model, yaw, g, k), 40.0).to_dict())
+    p = plan(box_model, prob)
+    path = p.save(tmp_path / "plan.json")
+    data = json.loads(path.read_text())
+    for key in ("schema", "planner", "status", "reason", "problem", "object", "settings", "grasps", "waypoints", "stats"):
+        assert key in data
+    for key in ("mesh", "mesh_sha256", "mesh_to_object", "com", "hull_hausdorff"):
+        assert key in data["object"]
+    for key in ("tilt_limit_deg", "friction_table", "workspace_min", "workspace_max"):
+        assert key in data["settings"]
+    for key in ("planning_ms", "grasp_changes", "breaking_contacts", "gripper_rotation_deg", "gripper_translation"):
+        assert key in data["stats"]
+    assert data["schema"] == "pivotplan.plan/1" and data["problem"] == prob.to_dict()
+    back = Plan.load(path)
+    assert back.to_dict() == data
+    _assert_valid(box_model, back)
+
+
+@pytest.fixture(scope="module")
+def mug():
+    try:
+        return pivotplan.prepare("dexnet:mug", normalize=True, cache=False)
+    except pivotplan.PivotplanError as exc:  # Dex-Net meshes not available
+        pytest.skip(str(exc))
+
+
+@needs_dexnet
+@pytest.mark.parametrize("tilt", [20, 50])
+def test_sampled_problems_give_valid_deterministic_plans(mug, tilt):
+    problems = sample_problems(mug, 8, tilt_limit_deg=tilt, rng=np.random.default_rng(tilt))
+    ctx = PlanningContext(mug)
+    solved = {"pivoting": 0, "pick_and_place": 0}
+    for prob in problems:
+        for planner in solved:
+            p = plan(mug, prob, planner, context=ctx)
+            assert p.status in (PlanStatus.SOLVED, PlanStatus.INFEASIBLE)
+            if not p.solved:
+                assert p.reason and not p.waypoints
+                continue
+            solved[planner] += 1
+            _assert_valid(mug, p)
+            again = plan(mug, prob, planner, context=ctx)
+            assert [w.to_dict() for w in again.waypoints] == [w.to_dict() for w in p.waypoints]
+    assert solved["pivoting"] > solved["pick_and_place"]
+
+
+@needs_dexnet
+def test_robustness_switch_is_recorded(mug):
+    prob = sample_problems(mug, 1, tilt_limit_deg=40, rng=np.random.default_rng(3))[0]
+    p = plan(mug, prob, settings=PlannerSettings(robust=False))
+    assert p.settings["robust"] is False
