@@ -1,5 +1,6 @@
 # Two entry points for a fresh machine with Python 3.11:
-#   make demo   builds .venv and prepares the object model of a built-in YCB object
+#   make demo   builds .venv, plans a reorientation of a built-in YCB object, writes the
+#               plan to results/demo/ and prints what the robot will do
 #   make test   builds .venv and runs the test suite (what CI runs)
 PYTHON ?= python3.11
 VENV   := .venv
@@ -14,7 +15,7 @@ $(STAMP): pyproject.toml
 
 .PHONY: demo test lint bench
 demo: $(STAMP)
-	$(BIN)/pivotplan prepare ycb:035_power_drill
+	$(BIN)/pivotplan plan ycb:035_power_drill --random --seed 3 --tilt-limit-deg 30 --out-dir results/demo
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
@@ -24,3 +25,4 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/offline_model.py
+	$(BIN)/python benchmarks/online_planning.py

@@ -104,3 +104,69 @@ def test_objects_lists_builtins(capsys):
     assert len(names) == 13 and "dexnet:mug" in names
     assert main(["objects", "ycb"]) == 0
     assert "ycb:035_power_drill" in capsys.readouterr().out.split()
+
+
+def test_problems_then_plan_with_json_lines(box_file, tmp_path, capsys):
+    out = tmp_path / "problems.jsonl"
+    assert (
+        main(
+            [
+                "problems",
+                str(box_file),
+                "--n",
+                "3",
+                "--seed",
+                "2",
+                "--tilt-limit-deg",
+                "40",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    lines = out.read_text().splitlines()
+    assert len(lines) == 3 and all(json.loads(x)["schema"] == "pivotplan.problem/1" for x in lines)
+    capsys.readouterr()
+    plans = tmp_path / "plans"
+    assert (
+        main(["plan", str(box_file), "--problems", str(out), "--out-dir", str(plans), "--json"])
+        == 0
+    )
+    rows = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert len(rows) == 3
+    for row in rows:
+        assert {"id", "status", "planning_ms", "grasp_changes", "breaking_contacts"} <= set(row)
+        assert (plans / f"{row['id']}.json").exists()
+    # The same problems again give the same plans (determinism across runs).
+    first = sorted(p.read_text() for p in plans.glob("*.json"))
+    assert (
+        main(["plan", str(box_file), "--problems", str(out), "--out-dir", str(plans), "--json"])
+        == 0
+    )
+    again = sorted(p.read_text() for p in plans.glob("*.json"))
+    strip = [json.loads(t) for t in first], [json.loads(t) for t in again]
+    for a, b in zip(*strip, strict=True):
+        a["stats"].pop("planning_ms"), b["stats"].pop("planning_ms")
+        assert a == b
+
+
+def test_single_random_problem_is_narrated(box_file, tmp_path, capsys):
+    assert main(["plan", str(box_file), "--random", "--seed", "1", "--out-dir", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("problem random-0000: ")
+    assert "Done:" in text or "No plan" in text
+
+
+def test_malformed_problem_lines_are_reported(box_file, tmp_path, capsys):
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"schema": "pivotplan.problem/1", "id": "x"}\nnot json\n')
+    code = main(
+        ["plan", str(box_file), "--problems", str(bad), "--json", "--out-dir", str(tmp_path / "o")]
+    )
+    assert code == 2
+    rows = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert [r["status"] for r in rows] == ["error", "error"]
+    assert "'initial' is missing" in rows[0]["reason"] and "not valid JSON" in rows[1]["reason"]
+    assert main(["plan", str(box_file)]) == 2  # no problem source given
+    assert "exactly one of" in capsys.readouterr().err

@@ -26,7 +26,12 @@ def box_model(tmp_path_factory):
 
 def _state(model, R, g, k):
     F = model.grasps.grp2obj_rotations(g, np.array([np.radians(k)]))[0]
-    return GraspState(quaternion_from_matrix(R), model.grasps.p1[g], model.grasps.p2[g], quaternion_from_matrix(R @ F))
+    return GraspState(
+        quaternion_from_matrix(R),
+        model.grasps.p1[g],
+        model.grasps.p2[g],
+        quaternion_from_matrix(R @ F),
+    )
 
 
 def _first_feasible(model, R, tilt_deg=40):
@@ -51,7 +56,9 @@ def test_nothing_to_do(box_model):
     s = _state(box_model, R, g, k)
     p = plan(box_model, Problem("same", s, s, 40.0))
     assert p.status is PlanStatus.SOLVED
-    assert p.stats["grasp_changes"] == 0 and p.stats["gripper_rotation_deg"] == pytest.approx(0, abs=1e-6)
+    assert p.stats["grasp_changes"] == 0 and p.stats["gripper_rotation_deg"] == pytest.approx(
+        0, abs=1e-6
+    )
     _assert_valid(box_model, p)
 
 
@@ -74,7 +81,9 @@ def test_turning_about_the_vertical_is_pure_rolling(box_model):
 def test_changing_the_relative_angle_needs_pivoting_or_a_regrasp(box_model):
     R = np.eye(3)
     g, k = _first_feasible(box_model, R, tilt_deg=20)
-    prob = Problem("turn", _state(box_model, R, g, k), _state(box_model, R, g, (k + 15) % 360), 20.0)
+    prob = Problem(
+        "turn", _state(box_model, R, g, k), _state(box_model, R, g, (k + 15) % 360), 20.0
+    )
     p = plan(box_model, prob, "pivoting")
     assert p.solved, p.reason
     _assert_valid(box_model, p)
@@ -97,7 +106,9 @@ def test_infeasible_and_bad_problems_say_why(box_model):
     steep = int(np.argmax(np.where(box_model.collision_free[g], tilt, -1)))
     p = plan(box_model, Problem("tilt", _state(box_model, R, g, steep), s, 10.0))
     assert p.status is PlanStatus.INFEASIBLE and "over the limit" in p.reason and not p.waypoints
-    wide = GraspState(s.object_quat_wxyz, np.array([-1.0, 0, 0]), np.array([1.0, 0, 0]), s.gripper_quat_wxyz)
+    wide = GraspState(
+        s.object_quat_wxyz, np.array([-1.0, 0, 0]), np.array([1.0, 0, 0]), s.gripper_quat_wxyz
+    )
     p = plan(box_model, Problem("wide", wide, s, 40.0))
     assert p.status is PlanStatus.ERROR and "more than the gripper opens" in p.reason
 
@@ -106,17 +117,36 @@ def test_plan_files_round_trip_and_follow_the_contract(box_model, tmp_path):
     R = np.eye(3)
     g, k = _first_feasible(box_model, R)
     yaw = matrix_from_axis_angle(np.array([0, 0, 1.0]), np.radians(50))
-    prob = problem_from_dict(Problem("rt", _state(box_model, R, g, k), _state(box_model, yaw, g, k), 40.0).to_dict())
+    prob = problem_from_dict(
+        Problem("rt", _state(box_model, R, g, k), _state(box_model, yaw, g, k), 40.0).to_dict()
+    )
     p = plan(box_model, prob)
     path = p.save(tmp_path / "plan.json")
     data = json.loads(path.read_text())
-    for key in ("schema", "planner", "status", "reason", "problem", "object", "settings", "grasps", "waypoints", "stats"):
+    for key in (
+        "schema",
+        "planner",
+        "status",
+        "reason",
+        "problem",
+        "object",
+        "settings",
+        "grasps",
+        "waypoints",
+        "stats",
+    ):
         assert key in data
     for key in ("mesh", "mesh_sha256", "mesh_to_object", "com", "hull_hausdorff"):
         assert key in data["object"]
     for key in ("tilt_limit_deg", "friction_table", "workspace_min", "workspace_max"):
         assert key in data["settings"]
-    for key in ("planning_ms", "grasp_changes", "breaking_contacts", "gripper_rotation_deg", "gripper_translation"):
+    for key in (
+        "planning_ms",
+        "grasp_changes",
+        "breaking_contacts",
+        "gripper_rotation_deg",
+        "gripper_translation",
+    ):
         assert key in data["stats"]
     assert data["schema"] == "pivotplan.plan/1" and data["problem"] == prob.to_dict()
     back = Plan.load(path)
