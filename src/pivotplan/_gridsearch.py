@@ -86,34 +86,43 @@ def rolling_feasible(
     """
     axis, angle = relative_axis_angle(R_a, R_f)
     n = max(1, int(math.ceil(angle / step - 1e-9)))
-    Rk = np.empty((3, 3))
-    # Tilt first: it needs no geometry and is the usual reason to fail.
-    for k in range(n + 1):
-        _rotate_axis_angle(axis, angle * k / n, Rk)
-        R = Rk @ R_a
-        G = R @ F_f
-        if -G[2, 2] < cos_tilt - 1e-12:
-            return 1, angle
-    for k in range(n + 1):
-        _rotate_axis_angle(axis, angle * k / n, Rk)
-        R = Rk @ R_a
-        G = R @ F_f
-        zc = R[2, 0] * center[0] + R[2, 1] * center[1] + R[2, 2] * center[2]
-        zmin_obj = _INF
-        for v in range(hull.shape[0]):
-            zv = R[2, 0] * hull[v, 0] + R[2, 1] * hull[v, 1] + R[2, 2] * hull[v, 2]
-            if zv < zmin_obj:
-                zmin_obj = zv
-        h = zc - zmin_obj
-        low = _INF
-        for c in range(corners.shape[0]):
-            zz = G[2, 0] * corners[c, 0] + G[2, 1] * corners[c, 1] + G[2, 2] * corners[c, 2]
-            if zz < low:
-                low = zz
-        if h + low < clearance - 1e-12:
-            return 2, angle
-        if h < z_min - 1e-12 or h + hausdorff > z_max + 1e-12:
-            return 3, angle
+    ax, ay, az = axis[0], axis[1], axis[2]
+    # Only world z matters: the third row of R(t) = Rot(axis, t) R_a, and of R(t) F_f.
+    rz = np.empty(3)
+    gz = np.empty(3)
+    for pass_ in range(2):  # tilt first: no geometry needed, and the usual failure
+        for k in range(n + 1):
+            ang = angle * k / n
+            cs = math.cos(ang)
+            sn = math.sin(ang)
+            tt = 1.0 - cs
+            k0 = az * ax * tt - ay * sn
+            k1 = az * ay * tt + ax * sn
+            k2 = cs + az * az * tt
+            for c in range(3):
+                rz[c] = k0 * R_a[0, c] + k1 * R_a[1, c] + k2 * R_a[2, c]
+            for c in range(3):
+                gz[c] = rz[0] * F_f[0, c] + rz[1] * F_f[1, c] + rz[2] * F_f[2, c]
+            if pass_ == 0:
+                if -gz[2] < cos_tilt - 1e-12:
+                    return 1, angle
+                continue
+            zc = rz[0] * center[0] + rz[1] * center[1] + rz[2] * center[2]
+            zmin_obj = _INF
+            for v in range(hull.shape[0]):
+                zv = rz[0] * hull[v, 0] + rz[1] * hull[v, 1] + rz[2] * hull[v, 2]
+                if zv < zmin_obj:
+                    zmin_obj = zv
+            h = zc - zmin_obj
+            low = _INF
+            for q in range(corners.shape[0]):
+                zz = gz[0] * corners[q, 0] + gz[1] * corners[q, 1] + gz[2] * corners[q, 2]
+                if zz < low:
+                    low = zz
+            if h + low < clearance - 1e-12:
+                return 2, angle
+            if h < z_min - 1e-12 or h + hausdorff > z_max + 1e-12:
+                return 3, angle
     return 0, angle
 
 
@@ -126,6 +135,22 @@ def _relax(c, feasible):
     for i in range(n - 2, -1, -1):
         if feasible[i] and feasible[i + 1] and c[i + 1] + 1.0 < c[i]:
             c[i] = c[i + 1] + 1.0
+
+
+@njit(cache=True)
+def yaw_towards(R_v, R_ref):
+    """``Rz(y) @ R_v`` for the yaw y that brings it closest to R_ref."""
+    M = R_v @ R_ref.T
+    y = math.atan2(M[0, 1] - M[1, 0], M[0, 0] + M[1, 1])
+    c = math.cos(y)
+    s = math.sin(y)
+    Rz = np.zeros((3, 3))
+    Rz[0, 0] = c
+    Rz[0, 1] = -s
+    Rz[1, 0] = s
+    Rz[1, 1] = c
+    Rz[2, 2] = 1.0
+    return Rz @ R_v
 
 
 @njit(cache=True)
@@ -238,9 +263,10 @@ def grid_search(
             c[i] = 0.0
             any_source = True
     if not any_source:
-        return _INF, -1, -1, 0.0, pre, post, 0, 0
+        return _INF, -1, -1, 0.0, pre, post, 0, 0, R_f.copy()
     t = np.empty(nr)
     F = np.empty((3, 3))
+    R_goal = R_f.copy()
     tried = np.zeros(nr, dtype=np.bool_)
     for j in range(J1):
         if j > 0:
@@ -271,11 +297,11 @@ def grid_search(
                 cmin = c[i]
         if cmin >= best:
             break
-        _, angle0 = relative_axis_angle(R_col[j], R_f)
-        roll0 = angle0 * 180.0 / math.pi
-        if cmin + roll0 >= best:
-            continue
         if not goal_set:
+            _, angle0 = relative_axis_angle(R_col[j], R_f)
+            roll0 = angle0 * 180.0 / math.pi
+            if cmin + roll0 >= best:
+                continue
             g = (delta + d * j + 180.0) % 360.0 - 180.0
             r = int(round(g)) + row0
             if r < 0 or r >= nr or c[r] == _INF:
@@ -310,7 +336,34 @@ def grid_search(
                 r_goal = r
                 goal_psi = g
             continue
-        # Goal set: try the reachable goal cells of this column, cheapest first.
+        # Goal set: the placement's yaw is free, so roll to the yaw nearest this
+        # column, and try the reachable goal cells cheapest first. Along the roll the
+        # gripper's -z_world is a(t) cos(theta) + b(t) sin(theta): one table per column
+        # settles the tilt of every candidate before the full check.
+        R_t = yaw_towards(R_f, R_col[j])
+        axis_t, angle_t = relative_axis_angle(R_col[j], R_t)
+        roll_t = angle_t * 180.0 / math.pi
+        if cmin + roll_t >= best:
+            continue
+        n_t = max(1, int(math.ceil(angle_t / step - 1e-9)))
+        a_t = np.empty(n_t + 1)
+        b_t = np.empty(n_t + 1)
+        Rj = R_col[j]
+        ax, ay, az = axis_t[0], axis_t[1], axis_t[2]
+        for k in range(n_t + 1):
+            ang = angle_t * k / n_t
+            cs = math.cos(ang)
+            sn = math.sin(ang)
+            tt = 1.0 - cs
+            # third row of the rotation about axis_t by ang (Rodrigues), times R_col[j]
+            k0 = az * ax * tt - ay * sn
+            k1 = az * ay * tt + ax * sn
+            k2 = cs + az * az * tt
+            r0 = k0 * Rj[0, 0] + k1 * Rj[1, 0] + k2 * Rj[2, 0]
+            r1 = k0 * Rj[0, 1] + k1 * Rj[1, 1] + k2 * Rj[2, 1]
+            r2 = k0 * Rj[0, 2] + k1 * Rj[1, 2] + k2 * Rj[2, 2]
+            a_t[k] = r0 * ref[0] + r1 * ref[1] + r2 * ref[2]
+            b_t[k] = r0 * side[0] + r1 * side[1] + r2 * side[2]
         for i in range(nr):
             tried[i] = False
         while True:
@@ -320,25 +373,25 @@ def grid_search(
                 if goal_cells[j, i] and not tried[i] and c[i] < rc:
                     rc = c[i]
                     r = i
-            if r < 0 or rc + roll0 >= best:
+            if r < 0 or rc + roll_t >= best:
                 break
             tried[r] = True
             reached += 1
             theta = theta0 + (r - row0) - d * j
+            ct = math.cos(theta * math.pi / 180.0)
+            st = math.sin(theta * math.pi / 180.0)
+            tilt_ok = True
+            for k in range(n_t + 1):
+                if -(a_t[k] * ct + b_t[k] * st) < cos_tilt - 1e-12:
+                    tilt_ok = False
+                    break
+            if not tilt_ok:
+                code2 = 1
+                continue
             _frame(theta, x_obj, ref, side, F)
             code, angle = rolling_feasible(
-                R_col[j],
-                R_f,
-                F,
-                hull,
-                hausdorff,
-                corners,
-                center,
-                cos_tilt,
-                clearance,
-                z_min,
-                z_max,
-                step,
+                R_col[j], R_t, F, hull, hausdorff, corners, center, cos_tilt, clearance,
+                z_min, z_max, step,
             )
             if code != 0:
                 code2 = code
@@ -349,5 +402,6 @@ def grid_search(
                 j_goal = j
                 r_goal = r
                 goal_psi = float(r - row0)
+                R_goal[:, :] = R_t
             break
-    return best, j_goal, r_goal, goal_psi, pre, post, reached, code2
+    return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal

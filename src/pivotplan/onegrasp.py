@@ -312,6 +312,8 @@ def plan_pivoting(
     reached = 0
     code2 = 0
     for d in (1, -1):
+        if best[0] == 0.0:  # nothing beats a path without gripper rotation
+            break
         R_col = matrix_from_axis_angle(n, d * jj * _DEG) @ R_s  # (J+1, 3, 3)
         # Heights on P^: the real one is in [h, h + d_H] (P^ lies inside P, within d_H).
         h = _gripper_height(ctx, gf, R_col, ctx.simplified_vertices)
@@ -337,7 +339,7 @@ def plan_pivoting(
         goal_cells = (
             feasible & goal_lookup[idx] if goal_lookup is not None else np.zeros((0, 0), bool)
         )
-        cost, j, r, goal_psi, pre, post, n_reached, code = grid_search(
+        cost, j, r, goal_psi, pre, post, n_reached, code, R_goal = grid_search(
             feasible,
             stable,
             int(d),
@@ -367,7 +369,7 @@ def plan_pivoting(
         reached += n_reached
         code2 = code or code2
         if j >= 0 and cost < best[0]:
-            best = (cost, (d, j, r, goal_psi, pre, post, feasible, stable))
+            best = (cost, (d, j, r, goal_psi, pre, post, feasible, stable, R_goal))
     if best[1] is None:
         if reached and code2:
             why2 = {
@@ -390,7 +392,9 @@ def plan_pivoting(
             )
         return OneGraspResult(None, f"gripper rotation planning: {why}", "middle")
 
-    d, j, r, goal_psi, pre, post, feasible, stable = best[1]
+    d, j, r, goal_psi, pre, post, feasible, stable, R_goal = best[1]
+    if goal_table is not None:
+        R_f = R_goal  # the placement, turned to the yaw this path rolls to
     cells = _backtrack(j, r, d, pre, post, feasible, stable)
     phis = np.array([cj for cj, _ in cells], dtype=float) * d
     psis = np.array([ci - i0 for _, ci in cells], dtype=float)

@@ -121,6 +121,7 @@ class PlanningContext:
         self._frames: dict = {}
         self._adhoc: list[GraspFrame] = []
         self._collider = None
+        self._edges: dict = {}
         _warm_up()
 
     # -- grasps ---------------------------------------------------------------
@@ -221,6 +222,24 @@ class PlanningContext:
         tilt = gripper_tilt(R, one, angles)[0]
         ok = gf.free & (clear >= self.settings.table_clearance)
         return np.where(ok, tilt, np.inf)
+
+    def placement_edges(self, tilt_limit_deg: float, same_angle: bool) -> dict:
+        """Edges between placements and their grasps, cached per tilt limit and planner."""
+        key = (float(tilt_limit_deg), bool(same_angle))
+        if key not in self._edges:
+            graph = self.model.graph
+            tilt = np.radians(tilt_limit_deg)
+            edges = {}
+            V = len(self.model.placements)
+            for a in range(V):
+                for b in range(a + 1, V):
+                    shared = graph.shared_grasps(a, b, tilt, same_angle=same_angle)
+                    if len(shared):
+                        # Grasps that are easy at both ends (smallest worst tilt) first.
+                        order = np.argsort(graph.pair_min_tilt[a, b, shared], kind="stable")
+                        edges[(a, b)] = [self.grasp_frame(int(g)) for g in shared[order]]
+            self._edges[key] = edges
+        return self._edges[key]
 
     def limits(self, tilt_limit_deg: float) -> Limits:
         s = self.settings
@@ -402,19 +421,17 @@ def plan(
                 ok = abs(theta - np.rint(theta)) < 1e-6 and tilt[k] <= lim.tilt
                 return [gf] if ok else []
             return [gf] if np.min(tilt) <= lim.tilt else []
-        shared = model.graph.shared_grasps(a, b, lim.tilt, same_angle=same_angle)
-        # Prefer grasps that are easy at both ends (smallest worst tilt first).
-        key = model.graph.pair_min_tilt[a, b, shared] if len(shared) else []
-        return [ctx.grasp_frame(int(g)) for g in shared[np.argsort(key, kind="stable")]]
+        return ctx.placement_edges(tilt_deg, same_angle).get((a, b), [])
 
-    adjacency = {}
-    nodes = list(range(V + 2))
-    for a in nodes:
-        for b in nodes:
-            if a < b:
-                gl = edge_grasps(a, b)
-                if gl:
-                    adjacency[(a, b)] = gl
+    adjacency = dict(ctx.placement_edges(tilt_deg, same_angle))
+    for v in range(V):
+        for end in (INIT, FINAL):
+            gl = edge_grasps(v, end)
+            if gl:
+                adjacency[(v, end)] = gl
+    gl = edge_grasps(INIT, FINAL)
+    if gl:
+        adjacency[(INIT, FINAL)] = gl
 
     search = _Search()
     removed = set()
