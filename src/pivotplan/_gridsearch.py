@@ -169,6 +169,89 @@ def _frame(theta_deg, x_obj, ref, side, out):
 
 
 @njit(cache=True)
+def _fill_column(
+    j,
+    d,
+    n_axis,
+    R_s,
+    P_hat,
+    hausdorff,
+    robust,
+    gravity_ok,
+    plane_x,
+    center,
+    com,
+    com_margin,
+    grasp_margin,
+    band,
+    low_off,
+    free_table,
+    goal_lookup,
+    base,
+    row_lo,
+    clearance,
+    z_min,
+    z_max,
+    R_col,
+    stable,
+    feasible,
+    goal_cells,
+):
+    """Compute column j of the grid on demand: object rotation, stability, usable cells."""
+    R = np.empty((3, 3))
+    _rotate_axis_angle(n_axis, d * j * math.pi / 180.0, R)
+    Rj = R @ R_s
+    R_col[j, :, :] = Rj
+    # Height of the gripper origin with the object (P^) resting on z = 0.
+    zc = Rj[2, 0] * center[0] + Rj[2, 1] * center[1] + Rj[2, 2] * center[2]
+    zmin = _INF
+    for v in range(P_hat.shape[0]):
+        zv = Rj[2, 0] * P_hat[v, 0] + Rj[2, 1] * P_hat[v, 1] + Rj[2, 2] * P_hat[v, 2]
+        if zv < zmin:
+            zmin = zv
+    h = zc - zmin
+    col_ok = h >= z_min - 1e-12 and h + hausdorff <= z_max + 1e-12
+    # Bottom level: robust Theorem 1 against the contact set of Theorem 3.
+    st = False
+    if gravity_ok:
+        band_z = 2.0 * hausdorff if robust else 1e-9 * (1.0 + abs(zmin))
+        r = hausdorff if robust else 0.0
+        x_lo = _INF
+        x_hi = -_INF
+        for v in range(P_hat.shape[0]):
+            zv = Rj[2, 0] * P_hat[v, 0] + Rj[2, 1] * P_hat[v, 1] + Rj[2, 2] * P_hat[v, 2]
+            if zv <= zmin + band_z:
+                px = 0.0
+                for a in range(3):
+                    px += plane_x[a] * (
+                        Rj[a, 0] * P_hat[v, 0] + Rj[a, 1] * P_hat[v, 1] + Rj[a, 2] * P_hat[v, 2]
+                    )
+                if px < x_lo:
+                    x_lo = px
+                if px > x_hi:
+                    x_hi = px
+        x_lo -= r
+        x_hi += r
+        q_x = 0.0
+        c_x = 0.0
+        for a in range(3):
+            q_x += plane_x[a] * (Rj[a, 0] * center[0] + Rj[a, 1] * center[1] + Rj[a, 2] * center[2])
+            c_x += plane_x[a] * (Rj[a, 0] * com[0] + Rj[a, 1] * com[1] + Rj[a, 2] * com[2])
+        st = (q_x - grasp_margin > max(c_x + com_margin, x_hi)) or (
+            q_x + grasp_margin < min(c_x - com_margin, x_lo)
+        )
+    stable[j] = st
+    goal_set = goal_cells.shape[0] > 0
+    nr = feasible.shape[1]
+    for i in range(nr):
+        k = (base + (row_lo + i - 180) - d * j) % 360
+        ok = col_ok and band[i] and (h + low_off[i] >= clearance - 1e-12) and free_table[k]
+        feasible[j, i] = ok
+        if goal_set:
+            goal_cells[j, i] = ok and goal_lookup[k]
+
+
+@njit(cache=True)
 def grid_search(
     feasible,
     stable,
@@ -195,8 +278,26 @@ def grid_search(
     step,
     bound,
     row0,
+    n_axis,
+    R_s,
+    robust,
+    gravity_ok,
+    plane_x,
+    com,
+    com_margin,
+    grasp_margin,
+    band,
+    low_off,
+    free_table,
+    goal_lookup,
+    base,
+    row_lo,
 ):
     """Least-gripper-rotation path on the grid, one direction of object rotation.
+
+    The grid's columns (``R_col``, ``stable``, ``feasible``, ``goal_cells``) are
+    filled on demand as the search reaches them (see :func:`_fill_column`), so a
+    search that ends early computes only what it visited.
 
     Parameters
     ----------
@@ -257,6 +358,34 @@ def grid_search(
     reached = 0
     code2 = 0
     c = np.full(nr, _INF)
+    fill_args = (
+        d,
+        n_axis,
+        R_s,
+        hull,
+        hausdorff,
+        robust,
+        gravity_ok,
+        plane_x,
+        center,
+        com,
+        com_margin,
+        grasp_margin,
+        band,
+        low_off,
+        free_table,
+        goal_lookup,
+        base,
+        row_lo,
+        clearance,
+        z_min,
+        z_max,
+        R_col,
+        stable,
+        feasible,
+        goal_cells,
+    )
+    _fill_column(0, *fill_args)
     any_source = False
     for i in range(nr):
         if sources[i] and feasible[0, i]:
@@ -270,6 +399,7 @@ def grid_search(
     tried = np.zeros(nr, dtype=np.bool_)
     for j in range(J1):
         if j > 0:
+            _fill_column(j, *fill_args)
             if stable[j - 1] and stable[j]:
                 for i in range(nr):
                     v = c[i]
@@ -390,8 +520,18 @@ def grid_search(
                 continue
             _frame(theta, x_obj, ref, side, F)
             code, angle = rolling_feasible(
-                R_col[j], R_t, F, hull, hausdorff, corners, center, cos_tilt, clearance,
-                z_min, z_max, step,
+                R_col[j],
+                R_t,
+                F,
+                hull,
+                hausdorff,
+                corners,
+                center,
+                cos_tilt,
+                clearance,
+                z_min,
+                z_max,
+                step,
             )
             if code != 0:
                 code2 = code
@@ -405,3 +545,57 @@ def grid_search(
                 R_goal[:, :] = R_t
             break
     return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal
+
+
+@njit(cache=True)
+def integrate_positions(R_obj, contact, z_off, grasp_center, slide, centre, slide_step, t0):
+    """Object positions along a held segment resting on the table (top level).
+
+    State k keeps the previous state's contact vertex where it is on the table
+    (the object turns about it), then its own lowest point touches z = 0; where the
+    contact can slide, the gripper also moves up to ``slide_step`` towards ``centre``.
+
+    Parameters
+    ----------
+    R_obj : (n, 3, 3) float
+    contact : (n, 3) float
+        Lowest hull vertex of each state, object frame.
+    z_off : (n,) float
+        World z of that vertex relative to the object origin.
+    grasp_center : (3,) float
+    slide : (n,) bool
+    centre : (2,) float
+    slide_step : float
+    t0 : (3,) float
+        Position of state 0.
+
+    Returns
+    -------
+    (n, 3) float
+    """
+    n = R_obj.shape[0]
+    t = np.empty((n, 3))
+    t[0, :] = t0
+    for k in range(1, n):
+        for r in range(3):
+            w = 0.0
+            v = 0.0
+            for c in range(3):
+                w += R_obj[k - 1, r, c] * contact[k - 1, c]
+                v += R_obj[k, r, c] * contact[k - 1, c]
+            t[k, r] = t[k - 1, r] + w - v
+        t[k, 2] = -z_off[k]
+        if slide[k]:
+            gx = t[k, 0]
+            gy = t[k, 1]
+            for c in range(3):
+                gx += R_obj[k, 0, c] * grasp_center[c]
+                gy += R_obj[k, 1, c] * grasp_center[c]
+            dx = centre[0] - gx
+            dy = centre[1] - gy
+            dist = math.sqrt(dx * dx + dy * dy)
+            if dist > 1e-12:
+                f = min(1.0, slide_step / dist)
+                t[k, 0] += dx * f
+                t[k, 1] += dy * f
+    return t

@@ -83,17 +83,18 @@ def place_on_table(
             cs = contact_sets(verts, plane, hausdorff, robust=robust)
             q = R_obj[sel] @ m
             slide[sel] = sliding_possible(q @ plane.x, q @ plane.y, cs, friction, plane)
-    for k in range(1, n):
-        # The contact vertex of the previous state stays where it is on the table...
-        w = R_obj[k - 1] @ contact[k - 1] + t[k - 1]
-        t[k] = w - R_obj[k] @ contact[k - 1]
-        t[k, 2] = -z_off[k]  # ...and the (possibly new) lowest point touches z = 0.
-        if slide[k]:
-            g_xy = (R_obj[k] @ m + t[k])[:2]
-            to_c = centre - g_xy
-            dist = float(np.linalg.norm(to_c))
-            if dist > 1e-12:
-                t[k, :2] += to_c * min(1.0, slide_step / dist)
+    from ._gridsearch import integrate_positions
+
+    t = integrate_positions(
+        np.ascontiguousarray(R_obj),
+        np.ascontiguousarray(contact),
+        np.ascontiguousarray(z_off),
+        np.ascontiguousarray(m, dtype=float),
+        slide,
+        np.ascontiguousarray(centre, dtype=float),
+        float(slide_step),
+        np.ascontiguousarray(t[0]),
+    )
     gripper = np.einsum("nij,j->ni", R_obj, m) + t
     out = np.any((gripper < workspace_min - 1e-9) | (gripper > workspace_max + 1e-9), axis=1)
     if out.any():

@@ -311,34 +311,16 @@ def plan_pivoting(
     best = (np.inf, None)
     reached = 0
     code2 = 0
+    J1 = J + 1
+    nr = len(rows)
+    goal_lookup_arr = goal_lookup if goal_lookup is not None else np.zeros(360, dtype=bool)
     for d in (1, -1):
         if best[0] == 0.0:  # nothing beats a path without gripper rotation
             break
-        R_col = matrix_from_axis_angle(n, d * jj * _DEG) @ R_s  # (J+1, 3, 3)
-        # Heights on P^: the real one is in [h, h + d_H] (P^ lies inside P, within d_H).
-        h = _gripper_height(ctx, gf, R_col, ctx.simplified_vertices)
-        col_ok = (h >= lim.z_min - 1e-12) & (h + lim.hausdorff <= lim.z_max + 1e-12)
-        # Bottom level (Algorithm 1): stability of pivoting at every object angle.
-        if gravity_ok:
-            verts = ctx.simplified_vertices @ R_col.transpose(0, 2, 1)  # (J+1, v, 3)
-            contacts = contact_sets(verts, plane, lim.hausdorff, robust=lim.robust)
-            q_x = (R_col @ gf.center) @ plane.x
-            c_x = (R_col @ ctx.com) @ plane.x
-            stable = stable_pivot(
-                q_x, c_x, contacts, com_margin=lim.com_margin, grasp_margin=lim.grasp_margin
-            )
-        else:
-            stable = np.zeros(J + 1, dtype=bool)
-        idx = (base + rows[None, :] - d * jj[:, None]) % 360  # floor of each cell's angle
-        feasible = (
-            band[None, :]
-            & col_ok[:, None]
-            & (h[:, None] + low_off[None, :] >= lim.table_clearance - 1e-12)
-            & free_table[idx]
-        )
-        goal_cells = (
-            feasible & goal_lookup[idx] if goal_lookup is not None else np.zeros((0, 0), bool)
-        )
+        R_col = np.empty((J1, 3, 3))
+        stable = np.zeros(J1, dtype=bool)
+        feasible = np.zeros((J1, nr), dtype=bool)
+        goal_cells = np.zeros((J1, nr) if goal_lookup is not None else (0, 0), dtype=bool)
         cost, j, r, goal_psi, pre, post, n_reached, code, R_goal = grid_search(
             feasible,
             stable,
@@ -365,6 +347,20 @@ def plan_pivoting(
             _DEG,
             float(best[0]),
             int(i0),
+            np.ascontiguousarray(n, dtype=float),
+            np.ascontiguousarray(R_s, dtype=float),
+            bool(lim.robust),
+            bool(gravity_ok),
+            np.ascontiguousarray(plane.x, dtype=float),
+            ctx.com,
+            float(lim.com_margin),
+            float(lim.grasp_margin),
+            band,
+            low_off,
+            free_table,
+            goal_lookup_arr,
+            int(base),
+            int(lo),
         )
         reached += n_reached
         code2 = code or code2

@@ -260,15 +260,15 @@ class PlanningContext:
 
 def _warm_up() -> None:
     """Load (or compile) the numba kernels once, so that planning times exclude it."""
-    from ._gridsearch import grid_search
+    from ._gridsearch import grid_search, integrate_positions
 
     eye = np.eye(3)
     z3 = np.zeros((1, 3))
     v3 = np.array([1.0, 0.0, 0.0])
-    for goals in (np.zeros((0, 0), dtype=bool), np.ones((2, 3), dtype=bool)):
+    for goals in (np.zeros((0, 0), dtype=bool), np.zeros((2, 3), dtype=bool)):
         grid_search(
-            np.ones((2, 3), dtype=bool),
-            np.ones(2, dtype=bool),
+            np.zeros((2, 3), dtype=bool),
+            np.zeros(2, dtype=bool),
             1,
             np.ones(3, dtype=bool),
             0.0,
@@ -278,7 +278,7 @@ def _warm_up() -> None:
             v3,
             v3,
             v3,
-            np.stack([eye, eye]),
+            np.empty((2, 3, 3)),
             eye,
             eye,
             z3,
@@ -292,7 +292,31 @@ def _warm_up() -> None:
             0.1,
             np.inf,
             1,
+            v3,
+            eye,
+            True,
+            True,
+            v3,
+            np.zeros(3),
+            0.0,
+            0.0,
+            np.ones(3, dtype=bool),
+            np.zeros(3),
+            np.ones(360, dtype=bool),
+            np.zeros(360, dtype=bool),
+            0,
+            179,
         )
+    integrate_positions(
+        np.stack([eye, eye]),
+        np.zeros((2, 3)),
+        np.zeros(2),
+        np.zeros(3),
+        np.zeros(2, dtype=bool),
+        np.zeros(2),
+        0.1,
+        np.zeros(3),
+    )
 
 
 @dataclass

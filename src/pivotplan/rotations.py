@@ -94,10 +94,63 @@ def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:
     -------
     (4,) or (n, 4) float
     """
-    xyzw = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()
-    q = xyzw[..., [3, 0, 1, 2]]
+    R = np.asarray(R, dtype=float)
+    single = R.ndim == 2
+    M = R.reshape(-1, 3, 3)
+    # Shepperd's method, vectorised: take the largest of 4w^2, 4x^2, 4y^2, 4z^2 to
+    # divide by, so the result is accurate for every rotation. The input is
+    # assumed orthonormal (scipy's from_matrix would re-orthonormalise, slowly).
+    m00, m11, m22 = M[:, 0, 0], M[:, 1, 1], M[:, 2, 2]
+    cand = np.stack(
+        [1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], axis=1
+    )
+    k = np.argmax(cand, axis=1)
+    r = np.sqrt(np.maximum(cand[np.arange(len(M)), k], 1e-300))
+    q = np.empty((len(M), 4))
+    a = M
+    # w largest
+    s = 0.5 / r
+    qw = np.stack(
+        [
+            0.5 * r,
+            (a[:, 2, 1] - a[:, 1, 2]) * s,
+            (a[:, 0, 2] - a[:, 2, 0]) * s,
+            (a[:, 1, 0] - a[:, 0, 1]) * s,
+        ],
+        axis=1,
+    )
+    qx = np.stack(
+        [
+            (a[:, 2, 1] - a[:, 1, 2]) * s,
+            0.5 * r,
+            (a[:, 0, 1] + a[:, 1, 0]) * s,
+            (a[:, 0, 2] + a[:, 2, 0]) * s,
+        ],
+        axis=1,
+    )
+    qy = np.stack(
+        [
+            (a[:, 0, 2] - a[:, 2, 0]) * s,
+            (a[:, 0, 1] + a[:, 1, 0]) * s,
+            0.5 * r,
+            (a[:, 1, 2] + a[:, 2, 1]) * s,
+        ],
+        axis=1,
+    )
+    qz = np.stack(
+        [
+            (a[:, 1, 0] - a[:, 0, 1]) * s,
+            (a[:, 0, 2] + a[:, 2, 0]) * s,
+            (a[:, 1, 2] + a[:, 2, 1]) * s,
+            0.5 * r,
+        ],
+        axis=1,
+    )
+    q = np.choose(k[:, None], [qw, qx, qy, qz])
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
     # q and -q are the same rotation; pick the hemisphere w >= 0 for stable output.
-    return np.where(q[..., :1] < 0, -q, q)
+    q = np.where(q[:, :1] < 0, -q, q)
+    return q[0] if single else q.reshape(R.shape[:-2] + (4,))
 
 
 def quaternion_multiply(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
