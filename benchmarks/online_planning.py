@@ -58,9 +58,7 @@ def main() -> None:
         for t in tilts:
             rng = np.random.default_rng([args.seed, int(t)])
             try:
-                problems += sample_problems(
-                    model, args.n, tilt_limit_deg=t, rng=rng, prefix=f"{name}-{t:g}-"
-                )
+                problems += sample_problems(model, args.n, tilt_limit_deg=t, rng=rng, prefix=f"{name}-{t:g}-")
             except ValueError:
                 pass  # no orientation admits a grasp at this tilt limit: nothing to plan
         for t in tilts:

@@ -117,9 +117,7 @@ def test_big_steps_and_off_grasp_gripper(mug_plans):
     k = len(p.waypoints) // 2
     w = p.waypoints[k]
     R = matrix_from_quaternion(w.object_quat_wxyz)
-    turned = quaternion_from_matrix(
-        matrix_from_axis_angle(np.array([0, 0, 1.0]), np.radians(5)) @ R
-    )
+    turned = quaternion_from_matrix(matrix_from_axis_angle(np.array([0, 0, 1.0]), np.radians(5)) @ R)
     rules = _rules(m, _with_waypoint(p, k, object_quat_wxyz=turned))
     assert "step" in rules and "on-grasp" in rules
 

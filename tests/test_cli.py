@@ -129,10 +129,7 @@ def test_problems_then_plan_with_json_lines(box_file, tmp_path, capsys):
     assert len(lines) == 3 and all(json.loads(x)["schema"] == "pivotplan.problem/1" for x in lines)
     capsys.readouterr()
     plans = tmp_path / "plans"
-    assert (
-        main(["plan", str(box_file), "--problems", str(out), "--out-dir", str(plans), "--json"])
-        == 0
-    )
+    assert main(["plan", str(box_file), "--problems", str(out), "--out-dir", str(plans), "--json"]) == 0
     rows = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
     assert len(rows) == 3
     for row in rows:
@@ -140,10 +137,7 @@ def test_problems_then_plan_with_json_lines(box_file, tmp_path, capsys):
         assert (plans / f"{row['id']}.json").exists()
     # The same problems again give the same plans (determinism across runs).
     first = sorted(p.read_text() for p in plans.glob("*.json"))
-    assert (
-        main(["plan", str(box_file), "--problems", str(out), "--out-dir", str(plans), "--json"])
-        == 0
-    )
+    assert main(["plan", str(box_file), "--problems", str(out), "--out-dir", str(plans), "--json"]) == 0
     again = sorted(p.read_text() for p in plans.glob("*.json"))
     strip = [json.loads(t) for t in first], [json.loads(t) for t in again]
     for a, b in zip(*strip, strict=True):
@@ -161,9 +155,7 @@ def test_single_random_problem_is_narrated(box_file, tmp_path, capsys):
 def test_malformed_problem_lines_are_reported(box_file, tmp_path, capsys):
     bad = tmp_path / "bad.jsonl"
     bad.write_text('{"schema": "pivotplan.problem/1", "id": "x"}\nnot json\n')
-    code = main(
-        ["plan", str(box_file), "--problems", str(bad), "--json", "--out-dir", str(tmp_path / "o")]
-    )
+    code = main(["plan", str(box_file), "--problems", str(bad), "--json", "--out-dir", str(tmp_path / "o")])
     assert code == 2
     rows = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
     assert [r["status"] for r in rows] == ["error", "error"]

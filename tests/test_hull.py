@@ -19,9 +19,7 @@ def test_hausdorff_bound_holds_on_random_convex_sets(rng, bound):
         assert h.hausdorff <= bound
         assert len(h.simplified_vertices) < len(h.vertices)
         # P^ is spanned by vertices of P, so it lies inside P.
-        d_in = np.min(
-            np.linalg.norm(h.simplified_vertices[:, None] - h.vertices[None], axis=2), axis=1
-        )
+        d_in = np.min(np.linalg.norm(h.simplified_vertices[:, None] - h.vertices[None], axis=2), axis=1)
         assert d_in.max() < 1e-12
         # Exact value, checked vertex by vertex with an independent QP.
         ref = max(_distance_to_hull_qp(p, h.simplified_vertices) for p in h.vertices)

@@ -56,9 +56,7 @@ def test_nothing_to_do(box_model):
     s = _state(box_model, R, g, k)
     p = plan(box_model, Problem("same", s, s, 40.0))
     assert p.status is PlanStatus.SOLVED
-    assert p.stats["grasp_changes"] == 0 and p.stats["gripper_rotation_deg"] == pytest.approx(
-        0, abs=1e-6
-    )
+    assert p.stats["grasp_changes"] == 0 and p.stats["gripper_rotation_deg"] == pytest.approx(0, abs=1e-6)
     _assert_valid(box_model, p)
 
 
@@ -81,9 +79,7 @@ def test_turning_about_the_vertical_is_pure_rolling(box_model):
 def test_changing_the_relative_angle_needs_pivoting_or_a_regrasp(box_model):
     R = np.eye(3)
     g, k = _first_feasible(box_model, R, tilt_deg=20)
-    prob = Problem(
-        "turn", _state(box_model, R, g, k), _state(box_model, R, g, (k + 15) % 360), 20.0
-    )
+    prob = Problem("turn", _state(box_model, R, g, k), _state(box_model, R, g, (k + 15) % 360), 20.0)
     p = plan(box_model, prob, "pivoting")
     assert p.solved, p.reason
     _assert_valid(box_model, p)
@@ -106,9 +102,7 @@ def test_infeasible_and_bad_problems_say_why(box_model):
     steep = int(np.argmax(np.where(box_model.collision_free[g], tilt, -1)))
     p = plan(box_model, Problem("tilt", _state(box_model, R, g, steep), s, 10.0))
     assert p.status is PlanStatus.INFEASIBLE and "over the limit" in p.reason and not p.waypoints
-    wide = GraspState(
-        s.object_quat_wxyz, np.array([-1.0, 0, 0]), np.array([1.0, 0, 0]), s.gripper_quat_wxyz
-    )
+    wide = GraspState(s.object_quat_wxyz, np.array([-1.0, 0, 0]), np.array([1.0, 0, 0]), s.gripper_quat_wxyz)
     p = plan(box_model, Problem("wide", wide, s, 40.0))
     assert p.status is PlanStatus.ERROR and "more than the gripper opens" in p.reason
 

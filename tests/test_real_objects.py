@@ -27,9 +27,7 @@ def _check_model(m):
     # Every grasp's contacts lie on the original surface.
     contacts = np.vstack([m.grasps.p1, m.grasps.p2])
     tri = m.mesh.vertices[m.mesh.faces]
-    d = np.concatenate(
-        [point_triangle_distance(c, tri).min(axis=1) for c in np.array_split(contacts, 20)]
-    )
+    d = np.concatenate([point_triangle_distance(c, tri).min(axis=1) for c in np.array_split(contacts, 20)])
     assert d.max() < 1e-6 * m.mesh.diagonal
 
 

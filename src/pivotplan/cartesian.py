@@ -16,7 +16,7 @@ import numpy as np
 
 from .mechanics import contact_sets, pivot_plane, sliding_possible
 
-__all__ = ["Placed", "place_on_table", "place_carry"]
+__all__ = ["Placed", "place_carry", "place_on_table"]
 
 
 @dataclass(frozen=True, eq=False)

@@ -323,9 +323,9 @@ def check_plan(
                 continue
             xp /= s
             zw = V @ R_o[k][2] + t_o[k][2]
-            O = V[zw <= z_min[k] + tol] @ R_o[k].T + t_o[k]
-            C = R_o[k] @ com + t_o[k]
-            val = _theorem1(float(mid @ xp), float(C @ xp), O @ xp)
+            contact_w = V[zw <= z_min[k] + tol] @ R_o[k].T + t_o[k]
+            com_w = R_o[k] @ com + t_o[k]
+            val = _theorem1(float(mid @ xp), float(com_w @ xp), contact_w @ xp)
             if not val > 0:
                 bad(
                     k,
@@ -361,15 +361,11 @@ def check_plan(
 
     # -- stats
     stats = plan.stats or {}
-    releases = sum(
-        1 for k in range(1, len(wps)) if wps[k].mode == "free" and wps[k - 1].mode in HELD_MODES
-    )
+    releases = sum(1 for k in range(1, len(wps)) if wps[k].mode == "free" and wps[k - 1].mode in HELD_MODES)
     lifts = sum(
         1
         for k in range(1, len(wps))
-        if wps[k].mode == "carry"
-        and wps[k - 1].mode in HELD_MODES
-        and z_min[k - 1] <= tol < z_min[k]
+        if wps[k].mode == "carry" and wps[k - 1].mode in HELD_MODES and z_min[k - 1] <= tol < z_min[k]
     )
     if stats.get("grasp_changes") != releases:
         bad(
@@ -383,6 +379,7 @@ def check_plan(
             None,
             "stats",
             releases + lifts,
-            f"breaking_contacts is {stats.get('breaking_contacts')}, the waypoints show {releases} releases and {lifts} lifts",
+            f"breaking_contacts is {stats.get('breaking_contacts')}, the waypoints show "
+            f"{releases} releases and {lifts} lifts",
         )
     return CheckReport(tuple(out), len(wps))

@@ -40,8 +40,7 @@ def _parse_hausdorff(text: str) -> float | str:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(
-            "--hausdorff takes metres (e.g. 0.002) or a percentage of the diagonal (e.g. 1%), "
-            f"got {text!r}"
+            f"--hausdorff takes metres (e.g. 0.002) or a percentage of the diagonal (e.g. 1%), got {text!r}"
         ) from None
     if not (np.isfinite(value) and value >= 0):
         raise argparse.ArgumentTypeError("--hausdorff must be >= 0")
@@ -77,19 +76,12 @@ def _object_options(p: argparse.ArgumentParser) -> None:
         "--hausdorff",
         type=_parse_hausdorff,
         default="1%",
-        help="Hausdorff bound of the simplified hull: metres, or a percentage of the "
-        "diagonal (default 1%%)",
+        help="Hausdorff bound of the simplified hull: metres, or a percentage of the diagonal (default 1%%)",
     )
     g.add_argument("--seed", type=int, default=0, help="seed of the grasp sampler (default 0)")
-    g.add_argument(
-        "--com", type=_parse_com, help="centre of mass x,y,z in the object frame, metres"
-    )
-    g.add_argument(
-        "--gripper", default=None, help="gripper: 'default', 'unit' or a JSON file of dimensions"
-    )
-    g.add_argument(
-        "--max-grasps", type=int, default=None, help="grasps kept after trimming (default 100)"
-    )
+    g.add_argument("--com", type=_parse_com, help="centre of mass x,y,z in the object frame, metres")
+    g.add_argument("--gripper", default=None, help="gripper: 'default', 'unit' or a JSON file of dimensions")
+    g.add_argument("--max-grasps", type=int, default=None, help="grasps kept after trimming (default 100)")
     g.add_argument(
         "--cache",
         default=None,
@@ -109,9 +101,7 @@ def _gripper_from_arg(arg: str | None):
         return Gripper.unit()
     path = Path(arg)
     if not path.is_file():
-        raise SettingsError(
-            f"--gripper takes 'default', 'unit' or a JSON file; {arg} is none of these"
-        )
+        raise SettingsError(f"--gripper takes 'default', 'unit' or a JSON file; {arg} is none of these")
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
@@ -196,9 +186,7 @@ def _summary_lines(report, seconds: float) -> list[str]:
     ext = np.ptp(m.mesh.vertices, axis=0)
     lines = [f"object      {m.name}  ({m.mesh_path})"]
     state = "watertight" if m.mesh.raw_watertight else "not watertight as read"
-    lines.append(
-        f"mesh        {s['raw_faces']} faces in the file, {s['faces']} after cleaning; {state}"
-    )
+    lines.append(f"mesh        {s['raw_faces']} faces in the file, {s['faces']} after cleaning; {state}")
     for r in m.mesh.repairs:
         lines.append(f"            - {r}")
     lines.append(
@@ -293,9 +281,7 @@ def cmd_info(args) -> int:
                 "tipping_deg": float(np.degrees(p.tipping_angle)),
                 "margin": p.margin,
                 "support_vertices": len(p.support_obj),
-                "feasible_grasps": {
-                    str(t): m.feasible_grasps(v, t).tolist() for t in (10, 20, 40, 60, 80)
-                },
+                "feasible_grasps": {str(t): m.feasible_grasps(v, t).tolist() for t in (10, 20, 40, 60, 80)},
             }
             for v, p in enumerate(m.placements)
         ]
@@ -333,13 +319,9 @@ def _tilt(text: str) -> float:
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"a tilt limit is a number of degrees, got {text!r}"
-        ) from None
+        raise argparse.ArgumentTypeError(f"a tilt limit is a number of degrees, got {text!r}") from None
     if not 0 <= v <= 90:
-        raise argparse.ArgumentTypeError(
-            f"the tilt limit must be within 0 to 90 degrees, got {v:g}"
-        )
+        raise argparse.ArgumentTypeError(f"the tilt limit must be within 0 to 90 degrees, got {v:g}")
     return v
 
 
@@ -514,9 +496,7 @@ def _planning_options(p: argparse.ArgumentParser) -> None:
         default=40.0,
         help="tilt limit for problems that do not give one (default 40)",
     )
-    g.add_argument(
-        "--friction", type=float, default=0.5, help="table friction coefficient (default 0.5)"
-    )
+    g.add_argument("--friction", type=float, default=0.5, help="table friction coefficient (default 0.5)")
     g.add_argument(
         "--no-robust",
         action="store_true",
@@ -588,7 +568,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:  # e.g. `pivotplan info --json | head`: the reader left
         try:
-            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - silence the final flush
+            sys.stdout = open(os.devnull, "w")
         except OSError:
             pass
         return EXIT_OK

@@ -235,11 +235,7 @@ def sample_antipodal_candidates(
     cos1 = -np.sum(n1 * axis, axis=1)
     cos2 = np.sum(n2 * axis, axis=1)
     cone = np.arccos(np.clip(np.minimum(cos1, cos2), -1.0, 1.0))
-    ok = (
-        (cone <= np.arctan(finger_friction))
-        & (width >= max(min_width, 1e-9))
-        & (width <= max_width)
-    )
+    ok = (cone <= np.arctan(finger_friction)) & (width >= max(min_width, 1e-9)) & (width <= max_width)
     if not ok.any():
         return empty
     axis = axis[ok]
@@ -282,7 +278,5 @@ def trim_grasps(grasps: GraspSet, *, min_distance: float) -> np.ndarray:
         if nearest[k] < min_distance or nearest[k] <= 0:
             break
         chosen.append(k)
-        nearest = np.minimum(
-            nearest, grasp_distance(grasps.p1, grasps.p2, grasps.p1[k], grasps.p2[k])[:, 0]
-        )
+        nearest = np.minimum(nearest, grasp_distance(grasps.p1, grasps.p2, grasps.p1[k], grasps.p2[k])[:, 0])
     return np.asarray(chosen, dtype=int)

@@ -173,12 +173,8 @@ class Gripper:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(data) - names
         if unknown:
-            raise SettingsError(
-                f"unknown gripper dimensions {sorted(unknown)}; known: {sorted(names)}"
-            )
-        bad = {
-            k: v for k, v in data.items() if isinstance(v, bool) or not isinstance(v, int | float)
-        }
+            raise SettingsError(f"unknown gripper dimensions {sorted(unknown)}; known: {sorted(names)}")
+        bad = {k: v for k, v in data.items() if isinstance(v, bool) or not isinstance(v, int | float)}
         if bad:
             raise SettingsError(f"gripper dimensions must be numbers in metres; got {bad}")
         return cls(**{k: float(v) for k, v in data.items()})

@@ -94,13 +94,7 @@ def hausdorff_inner(outer_points: np.ndarray, inner_points: np.ndarray) -> float
 def _initial_subset(points: np.ndarray) -> np.ndarray:
     # Extreme points along the 26 directions of a cube's faces, edges and corners.
     dirs = np.array(
-        [
-            (i, j, k)
-            for i in (-1, 0, 1)
-            for j in (-1, 0, 1)
-            for k in (-1, 0, 1)
-            if (i, j, k) != (0, 0, 0)
-        ],
+        [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)],
         dtype=float,
     )
     return np.unique(np.argmax(points @ dirs.T, axis=0))

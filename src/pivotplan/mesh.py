@@ -369,9 +369,7 @@ def _orient_outward(mesh: trimesh.Trimesh, watertight: bool, repairs: list[str])
         if not mesh.is_winding_consistent:
             trimesh.repair.fix_winding(mesh)
             repairs.append("made the face winding consistent")
-        labels = trimesh.graph.connected_component_labels(
-            mesh.face_adjacency, node_count=len(mesh.faces)
-        )
+        labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
         faces = mesh.faces.copy()
         flipped = 0
         # Each closed body is oriented on its own: outward, unless it lies inside an
@@ -422,9 +420,7 @@ def _signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
 
 
-def _mass_properties(
-    mesh: trimesh.Trimesh, watertight: bool
-) -> tuple[float, np.ndarray, float, float]:
+def _mass_properties(mesh: trimesh.Trimesh, watertight: bool) -> tuple[float, np.ndarray, float, float]:
     """Volume, centre of mass, share of unresolved rays and centre-of-mass spread.
 
     A closed surface uses the exact divergence-theorem integrals. An open one is

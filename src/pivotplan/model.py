@@ -175,9 +175,7 @@ class ObjectModel:
             "hausdorff": self.hull.hausdorff,
             "hausdorff_bound": self.hull.hausdorff_bound,
             "placements": len(self.placements),
-            "placement_tipping_deg": [
-                round(float(np.degrees(p.tipping_angle)), 2) for p in self.placements
-            ],
+            "placement_tipping_deg": [round(float(np.degrees(p.tipping_angle)), 2) for p in self.placements],
             "grasps": len(self.grasps),
             "collision_free_fraction": float(free.mean()) if free.size else 0.0,
             "connected_pairs": {
@@ -213,9 +211,7 @@ def _select_grasps(
     batch = 16
     for s in range(0, len(order), batch):
         idx = order[s : s + batch]
-        free = collision_free_angles(
-            collider, candidates.subset(idx), gripper, n_angles=settings.n_angles
-        )
+        free = collision_free_angles(collider, candidates.subset(idx), gripper, n_angles=settings.n_angles)
         for i, row in zip(idx, free, strict=True):
             if row.any() and len(kept) < wanted:
                 kept.append(i)
@@ -265,9 +261,7 @@ def build_model(
 
     t = step("hulls")
     bound = (
-        settings.hausdorff
-        if settings.hausdorff is not None
-        else settings.hausdorff_fraction * mesh.diagonal
+        settings.hausdorff if settings.hausdorff is not None else settings.hausdorff_fraction * mesh.diagonal
     )
     hull = build_hulls(mesh.vertices, bound)
     timings["hulls"] = time.perf_counter() - t
@@ -316,9 +310,7 @@ def build_model(
         )
 
     t = step("regrasp graph")
-    graph = build_regrasp_graph(
-        placements, grasps, free, gripper, table_clearance=settings.table_clearance
-    )
+    graph = build_regrasp_graph(placements, grasps, free, gripper, table_clearance=settings.table_clearance)
     timings["regrasp graph"] = time.perf_counter() - t
     return ObjectModel(
         name=name,

@@ -37,12 +37,8 @@ def describe_plan(plan: Plan) -> list[str]:
         # Count the motion arriving at the run's first state, unless it comes from a release.
         a0 = a - 1 if a > 0 and wps[a - 1].mode != "free" and wps[a].mode != "free" else a
         w0, w1 = wps[a0], wps[b]
-        obj = sum(
-            _angle_deg(wps[k].object_quat_wxyz, wps[k + 1].object_quat_wxyz) for k in range(a0, b)
-        )
-        grp = sum(
-            _angle_deg(wps[k].gripper_quat_wxyz, wps[k + 1].gripper_quat_wxyz) for k in range(a0, b)
-        )
+        obj = sum(_angle_deg(wps[k].object_quat_wxyz, wps[k + 1].object_quat_wxyz) for k in range(a0, b))
+        grp = sum(_angle_deg(wps[k].gripper_quat_wxyz, wps[k + 1].gripper_quat_wxyz) for k in range(a0, b))
         move = float(np.linalg.norm(w1.gripper_pos - w0.gripper_pos))
         mode = wps[a].mode
         step += 1
@@ -58,9 +54,7 @@ def describe_plan(plan: Plan) -> list[str]:
                 f"on the table, pressing down compliantly; the gripper moves {_length(move)}."
             )
         elif mode == "carry":
-            lift = max(
-                float(wps[k].gripper_pos[2] - wps[a].gripper_pos[2]) for k in range(a, b + 1)
-            )
+            lift = max(float(wps[k].gripper_pos[2] - wps[a].gripper_pos[2]) for k in range(a, b + 1))
             text = (
                 f"Pick and place with grasp {wps[a].grasp}: lift the object {_length(lift)}, turn it "
                 f"{obj:.0f} degrees in the air and put it down."

@@ -113,9 +113,7 @@ def resolve_object(spec: str | os.PathLike) -> ObjectSource:
         if not path.is_file():
             known = builtin_names(collection)
             close = difflib.get_close_matches(name, known, n=3, cutoff=0.3)
-            hint = (
-                f"; did you mean {', '.join(f'{collection}:{c}' for c in close)}?" if close else ""
-            )
+            hint = f"; did you mean {', '.join(f'{collection}:{c}' for c in close)}?" if close else ""
             raise ObjectNotFoundError(
                 f"no object '{name}' in the {collection} set ({len(known)} objects){hint} "
                 f"List them with: pivotplan objects {collection}"

@@ -23,11 +23,12 @@ The three levels of the paper run bottom up:
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
-from .mechanics import contact_sets, pivot_plane, stable_pivot
+from .mechanics import pivot_plane
 from .rotations import matrix_from_axis_angle
 
 __all__ = ["GraspFrame", "Motion", "OneGraspResult", "plan_pick_and_place", "plan_pivoting"]
@@ -280,9 +281,7 @@ def plan_pivoting(
     band_all = tilt_of(matrix_from_axis_angle(n, all_rows * _DEG) @ G_s) <= lim.tilt + 1e-9
     inside = np.flatnonzero(band_all)
     if len(inside) == 0:
-        return OneGraspResult(
-            None, "the grasp axis leaves no gripper angle within the tilt limit", "middle"
-        )
+        return OneGraspResult(None, "the grasp axis leaves no gripper angle within the tilt limit", "middle")
     lo, hi = int(inside.min()), int(inside.max())
     rows = all_rows[lo : hi + 1]
     R_psi = matrix_from_axis_angle(n, rows * _DEG) @ G_s  # (r, 3, 3) gripper per row
@@ -302,7 +301,6 @@ def plan_pivoting(
         sources = rows == 0
     goal_lookup = _lookup(goal_table, frac) if goal_table is not None else None
     J = lim.max_turn_deg
-    jj = np.arange(J + 1)
     gravity_ok = plane.s >= lim.min_gravity_share
     ref = np.ascontiguousarray(gf.reference, dtype=float)
     side = np.ascontiguousarray(gf.side, dtype=float)
@@ -373,9 +371,7 @@ def plan_pivoting(
                 2: "puts the gripper into the table",
                 3: "leaves the workspace height",
             }[int(code2)]
-            return OneGraspResult(
-                None, f"reorienting stage: rolling to the final pose {why2}", "middle"
-            )
+            return OneGraspResult(None, f"reorienting stage: rolling to the final pose {why2}", "middle")
         if not gravity_ok:
             why = (
                 "the grasp axis is too close to vertical for pivoting, and rolling alone "
@@ -395,7 +391,7 @@ def plan_pivoting(
     phis = np.array([cj for cj, _ in cells], dtype=float) * d
     psis = np.array([ci - i0 for _, ci in cells], dtype=float)
     modes = ["pivot"]
-    for (j0, r0), (j1, r1) in zip(cells[:-1], cells[1:], strict=True):
+    for (j0, r0), (j1, r1) in itertools.pairwise(cells):
         modes.append("roll" if (j1 - j0) == 1 and (r1 - r0) == d else "pivot")
     if abs(goal_psi - psis[-1]) > 1e-9:  # the last fraction of a degree, pivoting
         phis = np.append(phis, phis[-1])
@@ -474,15 +470,11 @@ def plan_pick_and_place(
     F_s = R_s.T @ G_s
     F_f = R_f.T @ G_f
     if np.degrees(np.arccos(np.clip((np.trace(F_s.T @ F_f) - 1) / 2, -1, 1))) > 0.5:
-        return OneGraspResult(
-            None, "the grasp's relative pose differs between start and goal", "start"
-        )
+        return OneGraspResult(None, "the grasp's relative pose differs between start and goal", "start")
     for R, G, where in ((R_s, G_s, "start"), (R_f, G_f, "goal")):
         t_ok, c_ok, w_ok = _held_ok(ctx, gf, R[None], G[None], lim)
         if not bool(gf.free_at(np.degrees(gf.angle(R.T @ G)))):
-            return OneGraspResult(
-                None, f"the {where} gripper angle collides with the object", where
-            )
+            return OneGraspResult(None, f"the {where} gripper angle collides with the object", where)
         if not t_ok[0]:
             return OneGraspResult(None, f"the {where} state exceeds the tilt limit", where)
         if not c_ok[0] or not w_ok[0]:

@@ -96,9 +96,7 @@ def merge_coplanar_faces(
     # plane-equality graph (no adjacency needed) gives the faces.
     features = np.column_stack([n * size, d])
     pairs = cKDTree(features).query_pairs(tol, output_type="ndarray")
-    graph = coo_matrix(
-        (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(faces), len(faces))
-    )
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(faces), len(faces)))
     _, labels = connected_components(graph, directed=False)
     g = labels.max() + 1
     normals = np.zeros((g, 3))

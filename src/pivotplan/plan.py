@@ -23,7 +23,7 @@ import numpy as np
 
 from .errors import PivotplanError
 
-__all__ = ["PLAN_SCHEMA", "MODES", "Plan", "PlanError", "PlanGrasp", "PlanStatus", "Waypoint"]
+__all__ = ["MODES", "PLAN_SCHEMA", "Plan", "PlanError", "PlanGrasp", "PlanStatus", "Waypoint"]
 
 PLAN_SCHEMA = "pivotplan.plan/1"
 MODES = ("pivot", "roll", "carry", "free")
@@ -34,7 +34,7 @@ class PlanError(PivotplanError):
     """A plan file cannot be read: the message says what is wrong."""
 
 
-class PlanStatus(str, enum.Enum):
+class PlanStatus(enum.StrEnum):
     SOLVED = "solved"
     INFEASIBLE = "infeasible"
     ERROR = "error"
@@ -157,9 +157,7 @@ class Plan:
         except (OSError, UnicodeDecodeError) as exc:
             raise PlanError(f"cannot read plan file {path}: {exc}") from None
         except json.JSONDecodeError as exc:
-            raise PlanError(
-                f"plan file {path} is not valid JSON ({exc.msg}, line {exc.lineno})"
-            ) from None
+            raise PlanError(f"plan file {path} is not valid JSON ({exc.msg}, line {exc.lineno})") from None
         return cls.from_dict(data, where=str(path))
 
     @classmethod

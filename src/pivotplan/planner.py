@@ -12,6 +12,7 @@ releases it and grasps it again.
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -19,7 +20,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .cartesian import place_carry, place_on_table
-from .gripper import Gripper
 from .grasps import GraspSet
 from .onegrasp import (
     GraspFrame,
@@ -110,12 +110,8 @@ class PlanningContext:
         self.com = np.array(model.mesh.com, dtype=float)
         self.diagonal = model.mesh.diagonal
         D = self.diagonal
-        self.workspace_min = np.array(
-            s.workspace_min if s.workspace_min is not None else (-D, -D, 0.0)
-        )
-        self.workspace_max = np.array(
-            s.workspace_max if s.workspace_max is not None else (D, D, 2 * D)
-        )
+        self.workspace_min = np.array(s.workspace_min if s.workspace_min is not None else (-D, -D, 0.0))
+        self.workspace_max = np.array(s.workspace_max if s.workspace_max is not None else (D, D, 2 * D))
         self.lift_clearance = s.lift_clearance if s.lift_clearance is not None else 0.02 * D
         self.slide_step = s.slide_step if s.slide_step is not None else 0.01 * D
         self._frames: dict = {}
@@ -204,9 +200,7 @@ class PlanningContext:
         """Tilt (radians) of grasp ``gf`` at placement ``v`` per gripper angle, inf where unusable."""
         graph = self.model.graph
         if gf.index is not None:
-            return np.where(
-                graph.usable[v, gf.index], graph.tilt[v, gf.index].astype(float), np.inf
-            )
+            return np.where(graph.usable[v, gf.index], graph.tilt[v, gf.index].astype(float), np.inf)
         p = self.model.placements[v]
         R = matrix_from_quaternion(p.quat_wxyz)
         one = GraspSet(
@@ -413,7 +407,8 @@ def plan(
         if tilt_of(G[None])[0] > lim.tilt + 1e-6:
             return finish(
                 PlanStatus.INFEASIBLE,
-                f"the {which} gripper orientation is tilted {np.degrees(tilt_of(G[None])[0]):.1f} degrees, over the limit of {tilt_deg:g}",
+                f"the {which} gripper orientation is tilted "
+                f"{np.degrees(tilt_of(G[None])[0]):.1f} degrees, over the limit of {tilt_deg:g}",
             )
         if not bool(gf.free_at(np.degrees(gf.angle(R.T @ G)))):
             return finish(PlanStatus.INFEASIBLE, f"the {which} gripper collides with the object")
@@ -483,7 +478,10 @@ def plan(
     if search.attempts >= s.max_attempts:
         why = f"gave up after {search.attempts} one-grasp plans"
     elif not adjacency or _shortest_path(adjacency, set(), INIT, FINAL, V + 2) is None:
-        why = f"regrasp graph: no chain of shared grasps joins the initial and final poses at tilt limit {tilt_deg:g} degrees"
+        why = (
+            "regrasp graph: no chain of shared grasps joins the initial and final poses at "
+            f"tilt limit {tilt_deg:g} degrees"
+        )
     else:
         why = "regrasp graph: every chain of placements failed"
     if search.last_reason:
@@ -522,15 +520,13 @@ def _shortest_path(adjacency, removed, start, goal, n):
     return None
 
 
-def _plan_path(
-    ctx, model, path, adjacency, one_grasp, lim, search, planner, initial, final, INIT, FINAL
-):
+def _plan_path(ctx, model, path, adjacency, one_grasp, lim, search, planner, initial, final, INIT, FINAL):
     """Plan every edge of a path; returns (segments, None) or (None, failed edge)."""
     R_i, G_i, gf_i = initial
-    R_f, G_f, gf_f = final
+    R_f, G_f, _gf_f = final
     segments = []
     state = _State(R=R_i, t_xy=None, gf=gf_i, G=G_i)
-    for a, b in zip(path[:-1], path[1:], strict=True):
+    for a, b in itertools.pairwise(path):
         edge = (min(a, b), max(a, b))
         grasps = adjacency[edge]
         seg = None
@@ -704,9 +700,7 @@ def _build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments
         q_grp = quaternion_from_matrix(seg.R_grp)
         for j in range(len(seg.modes)):
             waypoints.append(
-                Waypoint(
-                    seg.modes[j], seg.gf.key, seg.obj_pos[j], q_obj[j], seg.grp_pos[j], q_grp[j]
-                )
+                Waypoint(seg.modes[j], seg.gf.key, seg.obj_pos[j], q_obj[j], seg.grp_pos[j], q_grp[j])
             )
     rotation, translation = _motion_stats(segments)
     s = ctx.settings

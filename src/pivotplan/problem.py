@@ -117,17 +117,13 @@ def _vector(value, n: int, where: str) -> np.ndarray:
 
 def _state(data, where: str, *, axis_tol_deg: float = 1.0) -> GraspState:
     if not isinstance(data, dict):
-        raise ProblemError(
-            f"{where} must be an object with object_quat_wxyz, grasp, gripper_quat_wxyz"
-        )
+        raise ProblemError(f"{where} must be an object with object_quat_wxyz, grasp, gripper_quat_wxyz")
     for key in ("object_quat_wxyz", "grasp", "gripper_quat_wxyz"):
         if key not in data:
             raise ProblemError(f"{where}.{key} is missing")
     try:
         q_obj = check_quaternion(_vector(data["object_quat_wxyz"], 4, f"{where}.object_quat_wxyz"))
-        q_grp = check_quaternion(
-            _vector(data["gripper_quat_wxyz"], 4, f"{where}.gripper_quat_wxyz")
-        )
+        q_grp = check_quaternion(_vector(data["gripper_quat_wxyz"], 4, f"{where}.gripper_quat_wxyz"))
     except ValueError as exc:
         raise ProblemError(f"{where}: {exc}") from None
     grasp = data["grasp"]
@@ -136,9 +132,7 @@ def _state(data, where: str, *, axis_tol_deg: float = 1.0) -> GraspState:
     p1 = _vector(grasp["p1"], 3, f"{where}.grasp.p1")
     p2 = _vector(grasp["p2"], 3, f"{where}.grasp.p2")
     if np.linalg.norm(p2 - p1) < 1e-9:
-        raise ProblemError(
-            f"{where}.grasp: p1 and p2 coincide; a grasp needs two distinct contacts"
-        )
+        raise ProblemError(f"{where}.grasp: p1 and p2 coincide; a grasp needs two distinct contacts")
     # The gripper sits on the grasp: its x axis is the grasp axis mapped to the world.
     axis_world = matrix_from_quaternion(q_obj) @ unit(p2 - p1)
     x_grp = matrix_from_quaternion(q_grp)[:, 0]
@@ -171,9 +165,7 @@ def problem_from_dict(data, *, default_id: str = "problem") -> Problem:
     tilt = data.get("tilt_limit_deg")
     if tilt is not None:
         if not isinstance(tilt, int | float) or not (0 <= float(tilt) <= 90):
-            raise ProblemError(
-                f"problem {pid}: tilt_limit_deg must be a number in [0, 90], got {tilt!r}"
-            )
+            raise ProblemError(f"problem {pid}: tilt_limit_deg must be a number in [0, 90], got {tilt!r}")
         tilt = float(tilt)
     return Problem(
         id=pid,

@@ -48,9 +48,7 @@ def contains_points(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
         return np.zeros(n, dtype=bool)
     for d in _DIRECTIONS:
         dirs = np.tile(d, (len(idx), 1))
-        _, ray, _ = mesh.ray.intersects_id(
-            points[idx], dirs, multiple_hits=True, return_locations=True
-        )
+        _, ray, _ = mesh.ray.intersects_id(points[idx], dirs, multiple_hits=True, return_locations=True)
         # Duplicate hits on shared edges are possible; they are rare with these
         # directions and the majority vote absorbs them.
         count = np.bincount(ray, minlength=len(idx))

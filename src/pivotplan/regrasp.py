@@ -57,9 +57,7 @@ class RegraspGraph:
         """Grasps usable at placement ``v`` within ``tilt_limit`` (radians), ``(k,)`` int."""
         return np.flatnonzero(self.min_tilt[v] <= tilt_limit)
 
-    def shared_grasps(
-        self, v: int, w: int, tilt_limit: float, *, same_angle: bool = False
-    ) -> np.ndarray:
+    def shared_grasps(self, v: int, w: int, tilt_limit: float, *, same_angle: bool = False) -> np.ndarray:
         """Grasps linking placements ``v`` and ``w``, ``(k,)`` int.
 
         With ``same_angle`` (pick-and-place) one gripper angle must be usable at
@@ -176,6 +174,4 @@ def build_regrasp_graph(
     pair = np.full((n_v, n_v, n_g), np.inf)
     for v in range(n_v):
         pair[v] = np.maximum(masked[v][None], masked).min(axis=2)
-    return RegraspGraph(
-        usable=usable, tilt=tilt.astype(np.float32), min_tilt=min_tilt, pair_min_tilt=pair
-    )
+    return RegraspGraph(usable=usable, tilt=tilt.astype(np.float32), min_tilt=min_tilt, pair_min_tilt=pair)

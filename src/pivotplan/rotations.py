@@ -150,7 +150,7 @@ def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     # q and -q are the same rotation; pick the hemisphere w >= 0 for stable output.
     q = np.where(q[:, :1] < 0, -q, q)
-    return q[0] if single else q.reshape(R.shape[:-2] + (4,))
+    return q[0] if single else q.reshape((*R.shape[:-2], 4))
 
 
 def quaternion_multiply(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:

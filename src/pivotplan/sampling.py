@@ -89,7 +89,6 @@ def sample_problems(
                     f"limit of {tilt_limit_deg:g} degrees; raise the tilt limit"
                 )
         pid = f"{prefix}{i:04d}"
-        prob = Problem(pid, ends[0], ends[1], float(tilt_limit_deg))
         problems.append(
             Problem(
                 pid,
@@ -105,5 +104,4 @@ def sample_problems(
                 },
             )
         )
-        del prob
     return problems

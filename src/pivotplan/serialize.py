@@ -31,8 +31,7 @@ def to_flat(obj, prefix: str = "") -> tuple[dict, dict[str, np.ndarray]]:
     def walk(value, path: str):
         if dataclasses.is_dataclass(value) and not isinstance(value, type):
             return {
-                f.name: walk(getattr(value, f.name), f"{path}{f.name}/")
-                for f in dataclasses.fields(value)
+                f.name: walk(getattr(value, f.name), f"{path}{f.name}/") for f in dataclasses.fields(value)
             }
         if isinstance(value, np.ndarray):
             key = path.rstrip("/")
