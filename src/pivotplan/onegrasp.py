@@ -302,9 +302,11 @@ def plan_pivoting(
     goal_lookup = _lookup(goal_table, frac) if goal_table is not None else None
     J = lim.max_turn_deg
     gravity_ok = plane.s >= lim.min_gravity_share
-    ref = np.ascontiguousarray(gf.reference, dtype=float)
-    side = np.ascontiguousarray(gf.side, dtype=float)
-    x_obj = np.ascontiguousarray(gf.x_obj, dtype=float)
+    # Writable copies: the compiled kernel is typed on writable arrays (cached models
+    # are read-only), and one signature avoids a second compilation.
+    ref = np.array(gf.reference, dtype=float)
+    side = np.array(gf.side, dtype=float)
+    x_obj = np.array(gf.x_obj, dtype=float)
 
     best = (np.inf, None)
     reached = 0
