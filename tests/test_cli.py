@@ -162,3 +162,24 @@ def test_malformed_problem_lines_are_reported(box_file, tmp_path, capsys):
     assert "'initial' is missing" in rows[0]["reason"] and "not valid JSON" in rows[1]["reason"]
     assert main(["plan", str(box_file)]) == 2  # no problem source given
     assert "exactly one of" in capsys.readouterr().err
+
+
+def test_check_command_exit_codes(box_file, tmp_path, capsys):
+    plans = tmp_path / "plans"
+    assert main(["plan", str(box_file), "--random", "--seed", "1", "--out-dir", str(plans)]) == 0
+    (path,) = plans.glob("*.json")
+    data = json.loads(path.read_text())
+    if data["status"] != "solved":
+        pytest.skip("the sampled problem has no plan")
+    capsys.readouterr()
+    assert main(["check", str(path)]) == 0
+    data["settings"]["tilt_limit_deg"] = 0.0  # now every tilted waypoint breaks the rule
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    assert main(["check", str(bad), "--json"]) == 1
+    out = json.loads(capsys.readouterr().out.splitlines()[0])
+    assert out["valid"] is False and {v["rule"] for v in out["violations"]} >= {"tilt"}
+    broken = tmp_path / "broken.json"
+    broken.write_text("{not json")
+    assert main(["check", str(broken)]) == 2
+    assert "not valid JSON" in capsys.readouterr().out

@@ -488,6 +488,84 @@ def _error_plan(model, planner, settings, reason):
     )
 
 
+def _load_plan_mesh(plan, cache: dict):
+    """The ORIGINAL mesh of a plan (file bytes checked), mapped into the object frame."""
+    import hashlib
+
+    import trimesh
+
+    from .plan import PlanError
+
+    obj = plan.object or {}
+    path = Path(str(obj.get("mesh", "")))
+    key = (str(path), obj.get("mesh_sha256"))
+    if key in cache:
+        return cache[key]
+    if not path.is_file():
+        raise PlanError(f"the plan's mesh file {path} is not there; the checker needs the original mesh")
+    data = path.read_bytes()
+    if obj.get("mesh_sha256") and hashlib.sha256(data).hexdigest() != obj["mesh_sha256"]:
+        raise PlanError(f"{path} has changed since the plan was made (its SHA-256 differs)")
+    try:
+        T = np.asarray(obj["mesh_to_object"], dtype=float).reshape(4, 4)
+        mesh = trimesh.load(str(path), force="mesh")
+    except Exception as exc:
+        raise PlanError(f"cannot read the plan's mesh {path}: {exc}") from None
+    V = np.asarray(mesh.vertices) @ T[:3, :3].T + T[:3, 3]
+    cache[key] = (V, np.asarray(mesh.faces))
+    return cache[key]
+
+
+def cmd_check(args) -> int:
+    from .check import check_plan
+    from .plan import Plan, PlanError
+
+    target = Path(args.plan)
+    files = sorted(target.glob("*.json")) if target.is_dir() else [target]
+    if not files:
+        print(f"error: no plan files in {target}", file=sys.stderr)
+        return EXIT_INPUT
+    meshes: dict = {}
+    worst = EXIT_OK
+    summary = {"plans": 0, "valid": 0, "invalid": 0, "unreadable": 0, "not_solved": 0}
+    for f in files:
+        try:
+            plan = Plan.load(f)
+            V, F = _load_plan_mesh(plan, meshes) if plan.solved else (None, None)
+        except PlanError as exc:
+            summary["unreadable"] += 1
+            worst = EXIT_INPUT
+            out = {"plan": str(f), "status": "unreadable", "reason": str(exc)}
+            print(json.dumps(out) if args.json else f"{f}: cannot check: {exc}")
+            continue
+        summary["plans"] += 1
+        if not plan.solved:
+            summary["not_solved"] += 1
+            out = {"plan": str(f), "valid": not plan.waypoints, "status": plan.status.value}
+            print(json.dumps(out) if args.json else f"{f}: {plan.status.value} (nothing to check)")
+            continue
+        report = check_plan(plan, V, F)
+        summary["valid" if report.ok else "invalid"] += 1
+        if not report.ok:
+            worst = max(worst, 1)
+        if args.json:
+            print(json.dumps({"plan": str(f), "valid": report.ok, "waypoints": report.checked_waypoints,
+                              "violations": [v.to_dict() for v in report.violations]}))
+        else:
+            print(f"{f}: {'valid' if report.ok else 'INVALID'} ({report.checked_waypoints} waypoints)")
+            for v in report.violations[: args.max_violations]:
+                where = "plan" if v.waypoint is None else f"waypoint {v.waypoint}"
+                print(f"  {where}: {v.rule}: {v.message}")
+            extra = len(report.violations) - args.max_violations
+            if extra > 0:
+                print(f"  ... and {extra} more")
+    if len(files) > 1:
+        print(json.dumps({"summary": summary}) if args.json else
+              f"{summary['valid']} valid, {summary['invalid']} invalid, {summary['not_solved']} not "
+              f"solved, {summary['unreadable']} unreadable, of {len(files)} files")
+    return worst
+
+
 def _planning_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("planning options")
     g.add_argument(
@@ -542,6 +620,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="one JSON line per problem")
     _planning_options(p)
     p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("check", help="check plan files against the contract on the original mesh")
+    p.add_argument("plan", help="a plan file, or a folder of them")
+    p.add_argument("--json", action="store_true", help="one JSON line per plan")
+    p.add_argument("--max-violations", type=int, default=10, help="violations listed per plan")
+    p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("objects", help="list the built-in objects")
     p.add_argument("collection", choices=["ycb", "dexnet"], nargs="?", default="ycb")
