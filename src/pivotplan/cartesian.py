@@ -69,10 +69,13 @@ def place_on_table(
     t[0, :2] = start_xy - (R_obj[0] @ m)[:2]
     t[0, 2] = -z_off[0]
     centre = (workspace_min[:2] + workspace_max[:2]) / 2.0
+    # slide[k]: the pivot motion from state k - 1 to k may slide, judged (Theorem 2,
+    # robustly) at the state it starts from.
     slide = np.zeros(n, dtype=bool)
     pivot = np.array([md == "pivot" for md in modes])
+    pivot[0] = False
     if pivot.any():
-        idx = np.flatnonzero(pivot)
+        idx = np.flatnonzero(pivot) - 1  # the states the pivot motions start from
         axes = R_obj[idx] @ gf.x_obj
         # Pivot runs keep the grasp axis fixed: group the states by axis.
         _, group = np.unique(np.round(axes, 9), axis=0, return_inverse=True)
@@ -82,7 +85,7 @@ def place_on_table(
             verts = ctx.simplified_vertices @ R_obj[sel].transpose(0, 2, 1)
             cs = contact_sets(verts, plane, hausdorff, robust=robust)
             q = R_obj[sel] @ m
-            slide[sel] = sliding_possible(q @ plane.x, q @ plane.y, cs, friction, plane)
+            slide[sel + 1] = sliding_possible(q @ plane.x, q @ plane.y, cs, friction, plane)
     from ._gridsearch import integrate_positions
 
     t = integrate_positions(

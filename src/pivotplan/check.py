@@ -341,9 +341,11 @@ def check_plan(
                 zw0 = V @ R_o[k - 1][2] + t_o[k - 1][2]
                 O0 = V[zw0 <= z_min[k - 1] + tol] @ R_o[k - 1].T + t_o[k - 1]
                 if t2 > 0 and len(O0):
-                    o = O0.mean(axis=0)
-                    dx = abs((mid - o) @ xp)
-                    if dx <= np.sqrt(t2) * max((mid - o) @ yp, 0.0):
+                    # Judged where the motion starts: Q inside the cone of a contact.
+                    mid0 = R_o[k - 1] @ ((g.p1 + g.p2) / 2.0) + t_o[k - 1]
+                    dx = np.abs((mid0 - O0) @ xp)
+                    dy = np.maximum((mid0 - O0) @ yp, 0.0)
+                    if np.any(dx <= np.sqrt(t2) * dy):
                         # Sticking: the contact may lift off or roll over an edge, but some
                         # point of the old contact must stay where it was on the table.
                         moved = np.linalg.norm(

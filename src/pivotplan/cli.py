@@ -549,8 +549,16 @@ def cmd_check(args) -> int:
         if not report.ok:
             worst = max(worst, 1)
         if args.json:
-            print(json.dumps({"plan": str(f), "valid": report.ok, "waypoints": report.checked_waypoints,
-                              "violations": [v.to_dict() for v in report.violations]}))
+            print(
+                json.dumps(
+                    {
+                        "plan": str(f),
+                        "valid": report.ok,
+                        "waypoints": report.checked_waypoints,
+                        "violations": [v.to_dict() for v in report.violations],
+                    }
+                )
+            )
         else:
             print(f"{f}: {'valid' if report.ok else 'INVALID'} ({report.checked_waypoints} waypoints)")
             for v in report.violations[: args.max_violations]:
@@ -560,9 +568,12 @@ def cmd_check(args) -> int:
             if extra > 0:
                 print(f"  ... and {extra} more")
     if len(files) > 1:
-        print(json.dumps({"summary": summary}) if args.json else
-              f"{summary['valid']} valid, {summary['invalid']} invalid, {summary['not_solved']} not "
-              f"solved, {summary['unreadable']} unreadable, of {len(files)} files")
+        print(
+            json.dumps({"summary": summary})
+            if args.json
+            else f"{summary['valid']} valid, {summary['invalid']} invalid, {summary['not_solved']} not "
+            f"solved, {summary['unreadable']} unreadable, of {len(files)} files"
+        )
     return worst
 
 
