@@ -7,7 +7,7 @@ import pytest
 
 import pivotplan
 from pivotplan.check import check_plan
-from pivotplan.plan import PlanGrasp
+from pivotplan.planfile import PlanGrasp
 from pivotplan.planner import PlanningContext, plan
 from pivotplan.rotations import (
     matrix_from_axis_angle,

@@ -8,7 +8,7 @@ import trimesh
 
 import pivotplan
 from pivotplan.check import check_plan
-from pivotplan.plan import Plan, PlanStatus
+from pivotplan.planfile import Plan, PlanStatus
 from pivotplan.planner import PlannerSettings, PlanningContext, plan
 from pivotplan.problem import GraspState, Problem, problem_from_dict
 from pivotplan.rotations import matrix_from_axis_angle, quaternion_from_matrix

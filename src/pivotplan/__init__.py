@@ -2,10 +2,13 @@
 
 The offline half, ``prepare``, turns a mesh into an :class:`ObjectModel`: convex and
 simplified hulls, stable placements, antipodal grasps, collision-free gripper angles
-and the regrasp graph.
+and the regrasp graph. The online half, ``plan(model, problem, planner)``, answers a
+:class:`Problem` with a :class:`Plan` (pivoting and rolling, or pick-and-place), which
+``check_plan`` verifies against the plan file contract on the original mesh.
 """
 
 from .api import ModelWarning, PrepareReport, prepare, prepare_with_report
+from .check import CheckReport, Violation, check_plan
 from .errors import (
     CacheError,
     MeshError,
@@ -20,12 +23,17 @@ from .gripper import Box, Gripper
 from .mesh import MeshSettings, ObjectMesh
 from .model import ModelSettings, ObjectModel, build_model
 from .placements import Placement
+from .planfile import Plan, PlanError, PlanStatus, Waypoint
+from .planner import PlannerSettings, PlanningContext, plan
+from .problem import Problem, ProblemError, load_problems, problem_from_dict
+from .sampling import sample_problems
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Box",
     "CacheError",
+    "CheckReport",
     "GraspSet",
     "GraspSettings",
     "Gripper",
@@ -39,10 +47,24 @@ __all__ = [
     "ObjectNotFoundError",
     "PivotplanError",
     "Placement",
+    "Plan",
+    "PlanError",
+    "PlanStatus",
+    "PlannerSettings",
+    "PlanningContext",
     "PrepareReport",
+    "Problem",
+    "ProblemError",
     "SettingsError",
     "UnitsError",
+    "Violation",
+    "Waypoint",
     "build_model",
+    "check_plan",
+    "load_problems",
+    "plan",
     "prepare",
     "prepare_with_report",
+    "problem_from_dict",
+    "sample_problems",
 ]

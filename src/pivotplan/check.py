@@ -18,7 +18,7 @@ import numpy as np
 
 from .collision import ObjectCollider
 from .geometry import convex_polygon_2d, polygon_signed_distance
-from .plan import HELD_MODES, Plan, PlanStatus
+from .planfile import HELD_MODES, Plan, PlanStatus
 from .rotations import matrix_from_quaternion, unit
 
 __all__ = ["CheckReport", "Violation", "check_plan"]

@@ -367,7 +367,7 @@ def _planner_settings(args):
 
 def cmd_plan(args) -> int:
     from .narrate import describe_plan
-    from .plan import PlanStatus
+    from .planfile import PlanStatus
     from .planner import PlanningContext, plan
     from .problem import ProblemError, load_problems, problem_from_dict
     from .sampling import sample_problems
@@ -460,7 +460,7 @@ def _safe(name: str) -> str:
 
 
 def _error_plan(model, planner, settings, reason):
-    from .plan import Plan, PlanStatus
+    from .planfile import Plan, PlanStatus
 
     return Plan(
         planner=planner,
@@ -494,7 +494,7 @@ def _load_plan_mesh(plan, cache: dict):
 
     import trimesh
 
-    from .plan import PlanError
+    from .planfile import PlanError
 
     obj = plan.object or {}
     path = Path(str(obj.get("mesh", "")))
@@ -518,7 +518,7 @@ def _load_plan_mesh(plan, cache: dict):
 
 def cmd_check(args) -> int:
     from .check import check_plan
-    from .plan import Plan, PlanError
+    from .planfile import Plan, PlanError
 
     target = Path(args.plan)
     files = sorted(target.glob("*.json")) if target.is_dir() else [target]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .plan import Plan
+from .planfile import Plan
 from .rotations import matrix_from_quaternion
 
 __all__ = ["describe_plan"]

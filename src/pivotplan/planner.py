@@ -29,7 +29,7 @@ from .onegrasp import (
     plan_pivoting,
     tilt_of,
 )
-from .plan import Plan, PlanGrasp, PlanStatus, Waypoint
+from .planfile import Plan, PlanGrasp, PlanStatus, Waypoint
 from .problem import Problem
 from .regrasp import gripper_table_clearance, gripper_tilt
 from .rotations import matrix_from_axis_angle, matrix_from_quaternion, quaternion_from_matrix
