@@ -47,3 +47,31 @@ def test_theorem2_friction_cone_by_hand():
     # A steep axis leaves no cone in the plane: sliding is always possible.
     steep = pivot_plane(np.array([np.sqrt(0.5), 0, np.sqrt(0.5)]))
     assert sliding_possible(np.array([0.0]), np.array([1.0]), o, 0.5, steep)[0]
+
+
+def test_theorem3_set_contains_the_real_contact(rng):
+    # A bumpy ball and its simplified hull: for random poses the real lowest point
+    # must lie in the contact set built from the simplified hull alone.
+    from pivotplan.hull import build_hulls
+    from pivotplan.mechanics import contact_sets, hull_edges
+
+    from .conftest import random_rotation
+
+    pts = rng.normal(size=(500, 3))
+    pts /= np.linalg.norm(pts, axis=1, keepdims=True)
+    pts *= rng.uniform(0.7, 1.3, size=(500, 1)) * [1.0, 0.7, 0.5]
+    h = build_hulls(pts, 0.08)
+    edges = hull_edges(h.simplified_faces)
+    plane = pivot_plane(np.array([1.0, 0.2, 0.1]) / np.linalg.norm([1.0, 0.2, 0.1]))
+    outside_vertex_set = 0
+    for _ in range(300):
+        R = random_rotation(rng)
+        real = h.vertices @ R.T
+        e = real[np.argmin(real[:, 2])]
+        cs = contact_sets((h.simplified_vertices @ R.T)[None], plane, h.hausdorff, edges=edges)
+        assert cs.x_lo[0] - 1e-12 <= e @ plane.x <= cs.x_hi[0] + 1e-12
+        assert e @ plane.y >= cs.y_lo[0] - 1e-12
+        old = contact_sets((h.simplified_vertices @ R.T)[None], plane, h.hausdorff)  # vertices only
+        outside_vertex_set += not (old.x_lo[0] <= e @ plane.x <= old.x_hi[0])
+    # The vertex-ball set alone misses some real contacts: the slice is needed.
+    assert outside_vertex_set > 0

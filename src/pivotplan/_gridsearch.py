@@ -175,6 +175,7 @@ def _fill_column(
     n_axis,
     R_s,
     P_hat,
+    edges,
     hausdorff,
     robust,
     gravity_ok,
@@ -214,22 +215,33 @@ def _fill_column(
     # Bottom level: robust Theorem 1 against the contact set of Theorem 3.
     st = False
     if gravity_ok:
-        band_z = 2.0 * hausdorff if robust else 1e-9 * (1.0 + abs(zmin))
+        # The contact set of mechanics.contact_sets: the slice of P^ below zmin + d_H
+        # (vertices and edge crossings), grown by d_H; non-robust: the lowest vertices.
+        level = zmin + (hausdorff if robust else 1e-9 * (1.0 + abs(zmin)))
         r = hausdorff if robust else 0.0
         x_lo = _INF
         x_hi = -_INF
-        for v in range(P_hat.shape[0]):
-            zv = Rj[2, 0] * P_hat[v, 0] + Rj[2, 1] * P_hat[v, 1] + Rj[2, 2] * P_hat[v, 2]
-            if zv <= zmin + band_z:
-                px = 0.0
-                for a in range(3):
-                    px += plane_x[a] * (
-                        Rj[a, 0] * P_hat[v, 0] + Rj[a, 1] * P_hat[v, 1] + Rj[a, 2] * P_hat[v, 2]
-                    )
-                if px < x_lo:
-                    x_lo = px
-                if px > x_hi:
-                    x_hi = px
+        nv = P_hat.shape[0]
+        zs = np.empty(nv)
+        xs = np.empty(nv)
+        for v in range(nv):
+            zs[v] = Rj[2, 0] * P_hat[v, 0] + Rj[2, 1] * P_hat[v, 1] + Rj[2, 2] * P_hat[v, 2]
+            px = 0.0
+            for a in range(3):
+                px += plane_x[a] * (Rj[a, 0] * P_hat[v, 0] + Rj[a, 1] * P_hat[v, 1] + Rj[a, 2] * P_hat[v, 2])
+            xs[v] = px
+            if zs[v] <= level:
+                x_lo = min(x_lo, px)
+                x_hi = max(x_hi, px)
+        if robust:
+            for e in range(edges.shape[0]):
+                p0 = edges[e, 0]
+                p1 = edges[e, 1]
+                if (zs[p0] <= level) != (zs[p1] <= level):
+                    f = (level - zs[p0]) / (zs[p1] - zs[p0])
+                    xc = xs[p0] + f * (xs[p1] - xs[p0])
+                    x_lo = min(x_lo, xc)
+                    x_hi = max(x_hi, xc)
         x_lo -= r
         x_hi += r
         q_x = 0.0
@@ -292,6 +304,7 @@ def grid_search(
     goal_lookup,
     base,
     row_lo,
+    edges,
 ):
     """Least-gripper-rotation path on the grid, one direction of object rotation.
 
@@ -363,6 +376,7 @@ def grid_search(
         n_axis,
         R_s,
         hull,
+        edges,
         hausdorff,
         robust,
         gravity_ok,

@@ -83,7 +83,7 @@ def place_on_table(
             sel = idx[group.ravel() == gid]
             plane = pivot_plane(R_obj[sel[0]] @ gf.x_obj)
             verts = ctx.simplified_vertices @ R_obj[sel].transpose(0, 2, 1)
-            cs = contact_sets(verts, plane, hausdorff, robust=robust)
+            cs = contact_sets(verts, plane, hausdorff, edges=ctx.simplified_edges, robust=robust)
             q = R_obj[sel] @ m
             slide[sel + 1] = sliding_possible(q @ plane.x, q @ plane.y, cs, friction, plane)
     from ._gridsearch import integrate_positions

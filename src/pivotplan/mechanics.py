@@ -11,8 +11,8 @@ with the table), C (centre of mass) and Q (the grasp axis, a point in the plane)
 * Theorem 2: under (3) the contact can slide when Q lies outside the friction cone
   at O; inside it, O can only move towards Q.
 * Theorem 3: with a simplified hull P^ at Hausdorff distance d_H, the real contact
-  lies in the balls of radius d_H about the vertices of P^ within 2 d_H of its
-  lowest point. Every condition on O is checked against that whole set.
+  lies within d_H of the bottom of P^ (see :func:`contact_sets` for the exact set we
+  use). Every condition on O is checked against that whole set.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import numpy as np
 
 __all__ = [
     "ContactSet",
+    "hull_edges",
     "PivotPlane",
     "contact_sets",
     "pivot_plane",
@@ -81,9 +82,21 @@ class ContactSet:
 
 
 def contact_sets(
-    vertices_world: np.ndarray, plane: PivotPlane, hausdorff: float, *, robust: bool = True
+    vertices_world: np.ndarray,
+    plane: PivotPlane,
+    hausdorff: float,
+    *,
+    edges: np.ndarray | None = None,
+    robust: bool = True,
 ) -> ContactSet:
-    """Possible contacts of the object with the table for many poses (Theorem 3).
+    """Possible contacts of the real object with the table, for many poses (Theorem 3).
+
+    The real lowest point e lies within d_H of some point p of P^ (the polytope, not
+    only its vertices), and since P^ lies inside P, ``p_z <= e_z + d_H <= a + d_H`` with
+    a the lowest height of P^. So e lies in the slice of P^ below ``a + d_H``, grown by
+    d_H. The slice's extent comes from the vertices below that level and the points
+    where the edges of P^ cross it. (The paper's set, balls about the vertices within
+    2 d_H of the bottom, can miss a contact near the middle of a facet of P^.)
 
     Parameters
     ----------
@@ -93,21 +106,46 @@ def contact_sets(
     plane : PivotPlane
     hausdorff : float
         d_H between P and P^, metres.
+    edges : (e, 2) int, optional
+        Edges of P^ (vertex index pairs); needed when ``robust``.
     robust : bool
         False uses the lowest vertices of P^ only (within a numerical tolerance), the
         non-robust planner of the paper, for comparison.
     """
     z = vertices_world[..., 2]
     a = z.min(axis=1, keepdims=True)
-    band = 2.0 * hausdorff if robust else 1e-9 * (1.0 + np.abs(a))
-    low = z <= a + band
     px = vertices_world @ plane.x
     py = vertices_world @ plane.y
-    r = hausdorff if robust else 0.0
-    x_lo = np.where(low, px, np.inf).min(axis=1) - r
-    x_hi = np.where(low, px, -np.inf).max(axis=1) + r
-    y_lo = np.where(low, py, np.inf).min(axis=1) - r
+    if not robust or edges is None or len(edges) == 0:
+        band = hausdorff if robust else 1e-9 * (1.0 + np.abs(a))
+        low = z <= a + band
+        r = hausdorff if robust else 0.0
+        x_lo = np.where(low, px, np.inf).min(axis=1) - r
+        x_hi = np.where(low, px, -np.inf).max(axis=1) + r
+        y_lo = np.where(low, py, np.inf).min(axis=1) - r
+        return ContactSet(x_lo, x_hi, y_lo)
+    level = a + hausdorff
+    low = z <= level
+    x_lo = np.where(low, px, np.inf).min(axis=1)
+    x_hi = np.where(low, px, -np.inf).max(axis=1)
+    y_lo = np.where(low, py, np.inf).min(axis=1)
+    i, j = edges[:, 0], edges[:, 1]
+    zi, zj = z[:, i], z[:, j]
+    cross = (zi <= level) != (zj <= level)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.clip((level - zi) / (zj - zi), 0.0, 1.0)
+    cx = px[:, i] + f * (px[:, j] - px[:, i])
+    cy = py[:, i] + f * (py[:, j] - py[:, i])
+    x_lo = np.minimum(x_lo, np.where(cross, cx, np.inf).min(axis=1)) - hausdorff
+    x_hi = np.maximum(x_hi, np.where(cross, cx, -np.inf).max(axis=1)) + hausdorff
+    y_lo = np.minimum(y_lo, np.where(cross, cy, np.inf).min(axis=1)) - hausdorff
     return ContactSet(x_lo, x_hi, y_lo)
+
+
+def hull_edges(faces: np.ndarray) -> np.ndarray:
+    """Unique edges ``(e, 2)`` of a triangle mesh ``faces (f, 3)``."""
+    e = np.sort(np.vstack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    return np.unique(e, axis=0)
 
 
 def stable_pivot(

@@ -361,6 +361,7 @@ def plan_pivoting(
             goal_lookup_arr,
             int(base),
             int(lo),
+            ctx.simplified_edges,
         )
         reached += n_reached
         code2 = code or code2

@@ -21,6 +21,7 @@ import numpy as np
 
 from .cartesian import place_carry, place_on_table
 from .grasps import GraspSet
+from .mechanics import hull_edges
 from .onegrasp import (
     GraspFrame,
     Limits,
@@ -107,6 +108,7 @@ class PlanningContext:
         # Writable contiguous copies: the compiled kernels are typed on them.
         self.hull_vertices = np.array(model.hull.vertices, dtype=float)
         self.simplified_vertices = np.array(model.hull.simplified_vertices, dtype=float)
+        self.simplified_edges = hull_edges(np.asarray(model.hull.simplified_faces)).astype(np.int64)
         self.com = np.array(model.mesh.com, dtype=float)
         self.diagonal = model.mesh.diagonal
         D = self.diagonal
@@ -300,6 +302,7 @@ def _warm_up() -> None:
             np.zeros(360, dtype=bool),
             0,
             179,
+            np.zeros((1, 2), dtype=np.int64),
         )
     integrate_positions(
         np.stack([eye, eye]),
