@@ -23,9 +23,9 @@ import numpy as np
 
 __all__ = [
     "ContactSet",
-    "hull_edges",
     "PivotPlane",
     "contact_sets",
+    "hull_edges",
     "pivot_plane",
     "sliding_possible",
     "stable_pivot",
