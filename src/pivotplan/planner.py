@@ -423,37 +423,25 @@ def plan(
     theta_i = np.degrees(gf_i.angle(R_i.T @ G_i))
     theta_f = np.degrees(gf_f.angle(R_f.T @ G_f))
 
-    # Edge candidates: (a, b) -> list of grasp frames that may carry the object from a to b.
-    def edge_grasps(a, b):
-        if {a, b} == {INIT, FINAL}:
-            if gf_i.index != gf_f.index or (gf_i.index is None and gf_i is not gf_f):
-                return []
-            if same_angle and abs(((theta_i - theta_f) + 180) % 360 - 180) > 0.5:
-                return []
-            return [gf_i]
-        if INIT in (a, b) or FINAL in (a, b):
-            gf, theta, v = (
-                (gf_i, theta_i, b if a == INIT else a)
-                if INIT in (a, b)
-                else (gf_f, theta_f, a if b == FINAL else b)
-            )
-            tilt = ctx.usable_tilt(gf, v)
-            if same_angle:
-                k = int(np.rint(theta)) % 360
-                ok = abs(theta - np.rint(theta)) < 1e-6 and tilt[k] <= lim.tilt
-                return [gf] if ok else []
-            return [gf] if np.min(tilt) <= lim.tilt else []
-        return ctx.placement_edges(tilt_deg, same_angle).get((a, b), [])
+    def end_edge(gf, theta, v):
+        """Whether the held grasp at an end of the problem can rest the object at v."""
+        tilt = ctx.usable_tilt(gf, v)
+        if same_angle:  # the relative pose cannot change on the way
+            k = int(np.rint(theta)) % 360
+            return abs(theta - np.rint(theta)) < 1e-6 and tilt[k] <= lim.tilt
+        return bool(np.min(tilt) <= lim.tilt)
 
+    # The regrasp graph: placement edges (cached per tilt limit) plus the problem's ends.
     adjacency = dict(ctx.placement_edges(tilt_deg, same_angle))
     for v in range(V):
-        for end in (INIT, FINAL):
-            gl = edge_grasps(v, end)
-            if gl:
-                adjacency[(v, end)] = gl
-    gl = edge_grasps(INIT, FINAL)
-    if gl:
-        adjacency[(INIT, FINAL)] = gl
+        if end_edge(gf_i, theta_i, v):
+            adjacency[(v, INIT)] = [gf_i]
+        if end_edge(gf_f, theta_f, v):
+            adjacency[(v, FINAL)] = [gf_f]
+    # One grasp from start to end: the same grasp, with the contacts in the same order
+    # (swapped contacts mean a different gripper frame, reached through a regrasp).
+    if gf_i.key == gf_f.key and (not same_angle or abs(((theta_i - theta_f) + 180) % 360 - 180) <= 0.5):
+        adjacency[(INIT, FINAL)] = [gf_i]
 
     search = _Search()
     removed = set()
