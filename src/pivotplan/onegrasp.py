@@ -313,6 +313,7 @@ def plan_pivoting(
     code2 = 0
     J1 = J + 1
     nr = len(rows)
+    any_stable = False
     goal_lookup_arr = goal_lookup if goal_lookup is not None else np.zeros(360, dtype=bool)
     for d in (1, -1):
         if best[0] == 0.0:  # nothing beats a path without gripper rotation
@@ -365,6 +366,8 @@ def plan_pivoting(
         )
         reached += n_reached
         code2 = code or code2
+        visited = np.flatnonzero(np.isfinite(post).any(axis=1))
+        any_stable = any_stable or bool(stable[: (visited.max() + 1) if len(visited) else 1].any())
         if j >= 0 and cost < best[0]:
             best = (cost, (d, j, r, goal_psi, pre, post, feasible, stable, R_goal))
     if best[1] is None:
@@ -379,6 +382,14 @@ def plan_pivoting(
             why = (
                 "the grasp axis is too close to vertical for pivoting, and rolling alone "
                 "cannot change the relative angle"
+            )
+        elif not any_stable and not exact_goal_reached(delta, goal_table):
+            return OneGraspResult(
+                None,
+                "object rotation planning: pivoting is unstable (condition (3), robustly) at "
+                "every object angle the search reached, and rolling alone cannot change the "
+                "relative angle",
+                "bottom",
             )
         else:
             why = (
@@ -414,6 +425,13 @@ def plan_pivoting(
     modes[0] = modes[1] if len(modes) > 1 else "roll"
     rotation = float(np.abs(np.diff(psis)).sum() + np.degrees(angle2))
     return OneGraspResult(Motion(R_obj, R_grp, tuple(modes)), gripper_rotation_deg=rotation)
+
+
+def exact_goal_reached(delta: float, goal_table) -> bool:
+    """Whether the goal needs no change of relative angle (so rolling alone could do)."""
+    if goal_table is not None:
+        return True  # any usable release angle will do, including the current one
+    return abs((delta + 180.0) % 360.0 - 180.0) < 1e-6
 
 
 def _lookup(table: np.ndarray, frac: float) -> np.ndarray:
