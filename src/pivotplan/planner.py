@@ -333,8 +333,7 @@ class _State:
 
     R: np.ndarray
     t_xy: np.ndarray | None  # object position xy; None = choose (gripper at the workspace centre)
-    gf: GraspFrame | None = None
-    G: np.ndarray | None = None
+    G: np.ndarray | None = None  # the held gripper's rotation, at the problem's start only
 
 
 @dataclass
@@ -513,10 +512,10 @@ def _shortest_path(adjacency, removed, start, goal, n):
 
 def _plan_path(ctx, model, path, adjacency, one_grasp, lim, search, planner, initial, final, INIT, FINAL):
     """Plan every edge of a path; returns (segments, None) or (None, failed edge)."""
-    R_i, G_i, gf_i = initial
-    R_f, G_f, _gf_f = final
+    R_i, G_i, _ = initial
+    R_f, G_f, _ = final
     segments = []
-    state = _State(R=R_i, t_xy=None, gf=gf_i, G=G_i)
+    state = _State(R=R_i, t_xy=None, G=G_i)
     for a, b in itertools.pairwise(path):
         edge = (min(a, b), max(a, b))
         grasps = adjacency[edge]
@@ -550,7 +549,10 @@ def _edge_pairs(ctx, model, a, b, gf, state, lim, planner, goal, INIT, FINAL):
     """Candidate (start gripper, goal object, goal gripper) rotations for one edge."""
     n_c = ctx.settings.angle_candidates
     R_s = state.R
-    frame = lambda R, k: R @ gf.rotation(np.array([k * _DEG]))[0]  # noqa: E731
+
+    def frame(R, k):  # gripper-to-world rotation at relative angle k degrees
+        return R @ gf.rotation(np.array([k * _DEG]))[0]
+
     if b == FINAL:
         R_b = None
     else:
