@@ -56,8 +56,13 @@ def test_valid_plans_pass(mug_plans):
 def test_tilt_over_the_limit(mug_plans):
     m, plans = mug_plans
     p = plans[0]
-    tight = dataclasses.replace(p, settings={**p.settings, "tilt_limit_deg": 0.0})
+    tight = dataclasses.replace(
+        p, settings={**p.settings, "tilt_limit_deg": 0.0}, problem={**p.problem, "tilt_limit_deg": 0.0}
+    )
     assert "tilt" in _rules(m, tight)
+    # The problem's limit holds over the settings: a plan may not relax it.
+    loose = dataclasses.replace(p, problem={**p.problem, "tilt_limit_deg": 1.0})
+    assert {"tilt", "format"} <= _rules(m, loose)
 
 
 def test_unstable_pivot(mug_plans):

@@ -175,6 +175,7 @@ def test_check_command_exit_codes(box_file, tmp_path, capsys):
     assert main(["check", str(path)]) == 0
     assert "valid" in capsys.readouterr().out
     data["settings"]["tilt_limit_deg"] = 0.0  # now every tilted waypoint breaks the rule
+    data["problem"]["tilt_limit_deg"] = 0.0
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(data))
     assert main(["check", str(bad), "--json"]) == 1

@@ -105,6 +105,10 @@ def test_infeasible_and_bad_problems_say_why(box_model):
     wide = GraspState(s.object_quat_wxyz, np.array([-1.0, 0, 0]), np.array([1.0, 0, 0]), s.gripper_quat_wxyz)
     p = plan(box_model, Problem("wide", wide, s, 40.0))
     assert p.status is PlanStatus.ERROR and "more than the gripper opens" in p.reason
+    inward = 0.01 * (s.p2 - s.p1) / np.linalg.norm(s.p2 - s.p1)
+    off = GraspState(s.object_quat_wxyz, s.p1 + inward, s.p2 - inward, s.gripper_quat_wxyz)
+    p = plan(box_model, Problem("off", off, s, 40.0))  # contacts 1 cm inside the box
+    assert p.status is PlanStatus.ERROR and "from the object's surface" in p.reason
 
 
 def test_plan_files_round_trip_and_follow_the_contract(box_model, tmp_path):

@@ -138,10 +138,25 @@ def check_plan(
         bad(None, "format", 0, "a solved plan has no waypoints")
         return CheckReport(tuple(out), 0)
     settings = plan.settings
-    tilt_limit = float(settings.get("tilt_limit_deg", 90.0))
-    ws_min = np.asarray(settings.get("workspace_min", [-np.inf] * 3), dtype=float)
-    ws_max = np.asarray(settings.get("workspace_max", [np.inf] * 3), dtype=float)
-    mu = float(settings.get("friction_table", 0.5))
+    missing = [
+        k for k in ("tilt_limit_deg", "friction_table", "workspace_min", "workspace_max") if k not in settings
+    ]
+    if missing:
+        bad(None, "format", len(missing), f"settings lack {missing}: the rules cannot be checked")
+        return CheckReport(tuple(out), 0)
+    # The problem's tilt limit holds when it gives one (PLAN_FORMAT.md), else the setting.
+    prob_tilt = (plan.problem or {}).get("tilt_limit_deg")
+    tilt_limit = float(prob_tilt if prob_tilt is not None else settings["tilt_limit_deg"])
+    if prob_tilt is not None and abs(float(settings["tilt_limit_deg"]) - tilt_limit) > 1e-9:
+        bad(
+            None,
+            "format",
+            abs(float(settings["tilt_limit_deg"]) - tilt_limit),
+            "settings.tilt_limit_deg differs from the problem's tilt_limit_deg",
+        )
+    ws_min = np.asarray(settings["workspace_min"], dtype=float)
+    ws_max = np.asarray(settings["workspace_max"], dtype=float)
+    mu = float(settings["friction_table"])
     com = np.asarray(plan.object.get("com"), dtype=float)
     collider = ObjectCollider(V, faces)
     boxes = {}
@@ -183,8 +198,14 @@ def check_plan(
                 a,
                 f"object orientation differs from the problem's {which} one by {a:.3f} deg",
             )
-        a = _angle(q_g, R_g[k])
-        if a > 1.0 + 1e-6:
+        # The problem may put the gripper up to a degree off its grasp axis; the plan
+        # must start (end) with that gripper turned exactly onto the axis.
+        x = q_o @ unit(p2 - p1)
+        z = q_g[:, 2] - (q_g[:, 2] @ x) * x
+        z = z / np.linalg.norm(z)
+        snapped = np.column_stack([x, np.cross(z, x), z])
+        a = _angle(snapped, R_g[k])
+        if a > 1e-3:
             bad(
                 k,
                 rule,
@@ -200,6 +221,8 @@ def check_plan(
                 f"the {which} waypoint does not hold the problem's {which} grasp (p1, p2)",
             )
 
+    run_axis = None
+    rot_sum = trans_sum = 0.0
     for k, w in enumerate(wps):
         held = w.mode in HELD_MODES
         # -- steps
@@ -230,6 +253,8 @@ def check_plan(
         elif z_min[k] < -tol:
             bad(k, "contact", -z_min[k], f"carry: the object goes {-z_min[k]:.3g} m into the table")
         if not held:
+            if w.grasp is not None:
+                bad(k, "format", 0, "a free waypoint must have grasp null")
             if k > 0:
                 d = np.linalg.norm(t_o[k] - t_o[k - 1]) + _angle(R_o[k], R_o[k - 1]) * diag / 57.3
                 if d > tol * 10:
@@ -298,6 +323,12 @@ def check_plan(
                 )
         # -- mode rules between consecutive held waypoints of one grasp
         prev_same = k > 0 and wps[k - 1].mode in HELD_MODES and wps[k - 1].grasp == w.grasp
+        if prev_same:
+            turn = _angle(R_g[k - 1], R_g[k])
+            rot_sum += turn
+            # The paper leaves out the straight lifts and descents of pick-and-place.
+            if not (w.mode == "carry" and turn < 1e-4):  # degrees: a straight lift
+                trans_sum += float(np.linalg.norm(w.gripper_pos - wps[k - 1].gripper_pos))
         if w.mode in ("roll", "carry") and prev_same:
             rel0 = R_o[k - 1].T @ R_g[k - 1]
             rel1 = R_o[k].T @ R_g[k]
@@ -309,11 +340,18 @@ def check_plan(
                     a,
                     f"{w.mode}: the object turns {a:.3g} deg relative to the gripper",
                 )
-        if w.mode == "pivot" and prev_same and wps[k - 1].mode == "pivot":
-            a0 = R_o[k - 1] @ unit(g.p2 - g.p1)
-            a = float(np.degrees(np.arccos(np.clip(a0 @ axis, -1, 1))))
-            if a > 1e-3:
-                bad(k, "pivot-axis", a, f"the grasp axis turns {a:.3g} deg during a pivot run")
+        if w.mode == "pivot" and (not prev_same or run_axis is None):
+            run_axis = axis  # a run that starts here (waypoint 0, or right after a regrasp)
+        if w.mode == "pivot" and prev_same:
+            # The motion arriving here pivots: the axis is that of the state before it,
+            # and of the state the whole run of pivoting started from.
+            if wps[k - 1].mode != "pivot":
+                run_axis = R_o[k - 1] @ unit(g.p2 - g.p1)
+            for ref in (R_o[k - 1] @ unit(g.p2 - g.p1), run_axis):
+                a = float(np.degrees(np.arccos(np.clip(ref @ axis, -1, 1))))
+                if a > 1e-3:
+                    bad(k, "pivot-axis", a, f"the grasp axis turns {a:.3g} deg during a pivot run")
+                    break
         if w.mode == "pivot":
             # Theorem 1 on the real contact(s), in the plane perpendicular to the axis.
             xp = np.cross(axis, [0.0, 0.0, 1.0])
@@ -333,7 +371,7 @@ def check_plan(
                     -val,
                     "condition (3) fails: the grasp is between the contact and the centre of mass",
                 )
-            if prev_same and wps[k - 1].mode == "pivot":
+            if prev_same:
                 # Theorem 2: if the grasp point is inside the friction cone, the contact sticks.
                 yp = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
                 yp /= np.linalg.norm(yp)
@@ -384,4 +422,11 @@ def check_plan(
             f"breaking_contacts is {stats.get('breaking_contacts')}, the waypoints show "
             f"{releases} releases and {lifts} lifts",
         )
+    for key, value, tol_abs in (
+        ("gripper_rotation_deg", rot_sum, 1e-2),
+        ("gripper_translation", trans_sum, 1e-5 * max(diag, 1e-9) + 1e-6),
+    ):
+        given = stats.get(key)
+        if not isinstance(given, int | float) or abs(given - value) > tol_abs + 1e-4 * abs(value):
+            bad(None, "stats", value, f"{key} is {given}, the held waypoints give {value:.6g}")
     return CheckReport(tuple(out), len(wps))

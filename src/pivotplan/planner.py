@@ -12,6 +12,7 @@ releases it and grasps it again.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import time
 from collections import deque
@@ -20,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .cartesian import place_carry, place_on_table
+from .errors import SettingsError
 from .grasps import GraspSet
 from .mechanics import hull_edges
 from .onegrasp import (
@@ -90,6 +92,26 @@ class PlannerSettings:
     min_gravity_share: float = 0.26
     max_attempts: int = 48
     angle_candidates: int = 3
+
+    def __post_init__(self):
+        if not 0 <= self.tilt_limit_deg <= 90:
+            raise SettingsError(f"tilt_limit_deg must be within 0 to 90, got {self.tilt_limit_deg}")
+        if not self.friction_table > 0:
+            raise SettingsError(f"friction_table must be > 0, got {self.friction_table}")
+        if (self.workspace_min is None) != (self.workspace_max is None):
+            raise SettingsError("give both workspace_min and workspace_max, or neither")
+        if self.workspace_min is not None:
+            lo = np.asarray(self.workspace_min, dtype=float)
+            hi = np.asarray(self.workspace_max, dtype=float)
+            if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite(np.r_[lo, hi])):
+                raise SettingsError("workspace_min and workspace_max must be 3 finite numbers each")
+            if not np.all(lo < hi):
+                raise SettingsError(
+                    f"the workspace box is empty: workspace_min {lo.tolist()} must be below "
+                    f"workspace_max {hi.tolist()} in x, y and z"
+                )
+        if self.max_attempts < 1 or self.angle_candidates < 1 or self.max_turn_deg < 1:
+            raise SettingsError("max_attempts, angle_candidates and max_turn_deg must be >= 1")
 
 
 class PlanningContext:
@@ -168,8 +190,16 @@ class PlanningContext:
 
     def _new_grasp(self, p1: np.ndarray, p2: np.ndarray) -> GraspFrame:
         from .collision import ObjectCollider, collision_free_angles
+        from .geometry import point_triangle_distance
         from .grasps import _reference_vectors
 
+        tri = self.model.mesh.vertices[self.model.mesh.faces]
+        off = point_triangle_distance(np.vstack([p1, p2]), tri).min(axis=1)
+        if off.max() > 1e-3 * self.diagonal:
+            raise ValueError(
+                f"a grasp contact is {off.max():.3g} m from the object's surface; contacts "
+                "p1 and p2 must lie on the object (object frame, metres)"
+            )
         if self._collider is None:
             self._collider = ObjectCollider(self.model.mesh.vertices, self.model.mesh.faces)
         axis = (p2 - p1) / np.linalg.norm(p2 - p1)
@@ -184,8 +214,11 @@ class PlanningContext:
         )
         free = collision_free_angles(self._collider, one, self.model.gripper)[0]
         corners, boxes = self._corners(float(np.linalg.norm(p2 - p1)))
+        # A key from the contacts themselves, so plans do not depend on what the
+        # context planned before.
+        digest = hashlib.sha256(np.round(np.concatenate([p1, p2]), 9).tobytes()).hexdigest()[:8]
         gf = GraspFrame(
-            key=f"p{len(self._adhoc)}",
+            key=f"c{digest}",
             index=None,
             p1=p1,
             p2=p2,
@@ -378,6 +411,8 @@ def plan(
     t0 = time.perf_counter()
     if planner not in PLANNERS:
         raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
+    if context is not None and settings is not None and settings != context.settings:
+        raise ValueError("give the settings to the PlanningContext, not to plan(), when passing a context")
     ctx = context or PlanningContext(model, settings)
     s = ctx.settings
     tilt_deg = problem.tilt_limit_deg if problem.tilt_limit_deg is not None else s.tilt_limit_deg
@@ -386,19 +421,19 @@ def plan(
     def finish(status, reason, segments=()):
         return _build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments, t0)
 
-    try:
-        gf_i = ctx.match_grasp(problem.initial.p1, problem.initial.p2)
-        gf_f = ctx.match_grasp(problem.final.p1, problem.final.p2)
-    except (ValueError, FloatingPointError) as exc:  # pragma: no cover - defensive
-        return finish(PlanStatus.ERROR, f"cannot use the problem's grasps: {exc}")
     width_max = model.gripper.max_opening
-    for gf, which in ((gf_i, "initial"), (gf_f, "final")):
-        w = float(np.linalg.norm(gf.p2 - gf.p1))
+    for st, which in ((problem.initial, "initial"), (problem.final, "final")):
+        w = float(np.linalg.norm(st.p2 - st.p1))
         if w > width_max + 1e-9:
             return finish(
                 PlanStatus.ERROR,
                 f"the {which} grasp is {w:.4g} m wide, more than the gripper opens ({width_max:.4g} m)",
             )
+    try:
+        gf_i = ctx.match_grasp(problem.initial.p1, problem.initial.p2)
+        gf_f = ctx.match_grasp(problem.final.p1, problem.final.p2)
+    except (ValueError, FloatingPointError) as exc:  # pragma: no cover - defensive
+        return finish(PlanStatus.ERROR, f"cannot use the problem's grasps: {exc}")
     R_i, G_i = problem.initial.R_obj2world, problem.initial.R_grp2world
     R_f, G_f = problem.final.R_obj2world, problem.final.R_grp2world
     # Snap the gripper exactly onto the grasp axis (the file allows a 1 degree slack).
@@ -740,7 +775,7 @@ def _motion_stats(segments) -> tuple[float, float]:
         ang = np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1))
         step = np.linalg.norm(np.diff(seg.grp_pos, axis=0), axis=1)
         rot += float(np.degrees(ang.sum()))
-        if seg.lifts:
-            step = np.where(ang > 1e-12, step, 0.0)
+        if seg.lifts:  # straight lifts and descents turn by less than 1e-4 degrees
+            step = np.where(np.degrees(ang) >= 1e-4, step, 0.0)
         trans += float(step.sum())
     return rot, trans
