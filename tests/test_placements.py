@@ -96,3 +96,32 @@ def test_agrees_with_trimesh_stable_poses(name):
     assert all(np.min(np.linalg.norm(theirs - n, axis=1)) < 1e-4 for n in ours_n)
     assert all(np.min(np.linalg.norm(ours_n - n, axis=1)) < 1e-4 for n in theirs)
     assert len(ours) == len(theirs)
+
+
+def test_scanned_faces_still_give_placements():
+    # A cube whose faces bulge out by 0.3 mm, finely tessellated, as in a scan: no face
+    # is flat, every hull facet is tiny, so no facet alone holds the centre of mass
+    # with the Hausdorff margin. Counting the vertices within merge_tol of a facet's
+    # plane as support gives the cube its 6 faces back.
+    ext = np.array([0.06, 0.06, 0.06])
+    box = trimesh.creation.box(extents=ext)
+    for _ in range(5):
+        box = box.subdivide()
+    v = box.vertices.copy()
+    for ax in range(3):
+        on = np.abs(np.abs(v[:, ax]) - ext[ax] / 2) < 1e-9
+        o = [i for i in range(3) if i != ax]
+        w = (1 - (v[on][:, o[0]] / (ext[o[0]] / 2)) ** 2) * (1 - (v[on][:, o[1]] / (ext[o[1]] / 2)) ** 2)
+        v[on, ax] += np.sign(v[on, ax]) * 0.0003 * w
+    diag = float(np.linalg.norm(ext))
+    h = build_hulls(v, 0.01 * diag)
+    strict = compute_placements(h.vertices, h.faces, np.zeros(3), margin=h.hausdorff)
+    tolerant = compute_placements(
+        h.vertices, h.faces, np.zeros(3), margin=h.hausdorff, merge_tol=0.001 * diag
+    )
+    assert len(strict) == 0 and len(tolerant) == 6
+    normals = np.array([p.normal_obj for p in tolerant])
+    assert np.allclose(np.sort(np.abs(normals).max(axis=1)), 1.0, atol=1e-3)  # the 6 faces
+    for p in tolerant:  # and it really rests there: lowest point on the table
+        R = matrix_from_quaternion(p.quat_wxyz)
+        assert (h.vertices @ R[2] + p.position[2]).min() == pytest.approx(0, abs=1e-12)

@@ -33,7 +33,7 @@ from .regrasp import RegraspGraph, build_regrasp_graph
 __all__ = ["MODEL_VERSION", "ModelSettings", "ObjectModel", "Progress", "build_model"]
 
 #: Bumped whenever the pipeline's results change; part of every cache key.
-MODEL_VERSION = 1
+MODEL_VERSION = 2
 
 #: ``progress(stage, done, total)`` is called as the pipeline advances.
 Progress = Callable[[str, int, int], None]
@@ -268,7 +268,11 @@ def build_model(
 
     t = step("placements")
     placements = compute_placements(
-        hull.vertices, hull.faces, mesh.com, margin=hull.hausdorff + settings.placement_margin
+        hull.vertices,
+        hull.faces,
+        mesh.com,
+        margin=hull.hausdorff + settings.placement_margin,
+        merge_tol=0.1 * hull.hausdorff_bound,
     )
     timings["placements"] = time.perf_counter() - t
     if not placements:

@@ -142,6 +142,7 @@ def compute_placements(
     *,
     margin: float,
     tol: float | None = None,
+    merge_tol: float | None = None,
 ) -> tuple[Placement, ...]:
     """Stable placements of the object.
 
@@ -158,6 +159,12 @@ def compute_placements(
         polygon's boundary (the placement is stable only if strictly greater).
     tol : float, optional
         Coplanarity tolerance in metres; default ``1e-6`` of the hull diameter.
+    merge_tol : float, optional
+        Hull vertices within this distance of a resting facet's plane also support the
+        object against tipping (they touch the table after a tilt of about merge_tol
+        over the object's size): the margin is measured on their polygon. Scanned
+        meshes have no exactly flat faces, only many small facets, so without this a
+        scanned cube has no robust placement. Default: ``tol`` (exact faces only).
 
     Returns
     -------
@@ -184,7 +191,10 @@ def compute_placements(
     cen /= n_v[:, None]
     rad = np.zeros(g)
     np.maximum.at(rad, lab_v, np.linalg.norm(xyz_v - cen[lab_v], axis=1))
-    maybe = np.flatnonzero(np.linalg.norm(c_proj - cen, axis=1) < 3.0 * rad + tol - margin)
+    merge_tol = tol if merge_tol is None else max(merge_tol, tol)
+    # The object must really rest on the facet (exact margin > 0); robustness is then
+    # measured on the polygon of all vertices within merge_tol of its plane.
+    maybe = np.flatnonzero(np.linalg.norm(c_proj - cen, axis=1) < 3.0 * rad + tol)
     keep = np.zeros(g, dtype=bool)
     block = max(1, int(2e6 // max(len(hull_vertices), 1)))
     for s0 in range(0, len(maybe), block):
@@ -198,7 +208,7 @@ def compute_placements(
             + np.sum(centroid**2, axis=1)[None]
         )
         radius = np.sqrt(np.maximum(np.max(np.where(on, sq, 0.0), axis=0), 0.0))
-        keep[sl] = (count >= 3) & (np.linalg.norm(c_proj[sl] - centroid, axis=1) < radius - margin)
+        keep[sl] = (count >= 3) & (np.linalg.norm(c_proj[sl] - centroid, axis=1) < radius)
     found = []
     seen = set()
     for k in np.flatnonzero(keep):
@@ -217,6 +227,11 @@ def compute_placements(
         if len(poly2) < 3:
             continue
         c2 = np.array([com @ u, com @ v])
+        if not polygon_signed_distance(c2, poly2) > 0:  # it does not even rest there
+            continue
+        if merge_tol > tol:
+            near = hull_vertices[hull_vertices @ n >= h - merge_tol]
+            poly2 = convex_polygon_2d(np.column_stack([near @ u, near @ v]))
         m = polygon_signed_distance(c2, poly2)
         if not m > margin:
             continue
@@ -235,8 +250,10 @@ def compute_placements(
     found.sort(key=lambda p: -p.tipping_angle)
     # Nearly coplanar triangles may form two groups for one physical face; keep the
     # more stable of any two placements whose normals agree to 1e-4 rad.
+    # With merge_tol, neighbouring facets of one physical face are one placement too.
+    same = max(1e-4, 2.0 * merge_tol / size)
     kept: list[Placement] = []
     for p in found:
-        if all(np.linalg.norm(p.normal_obj - q.normal_obj) > 1e-4 for q in kept):
+        if all(np.linalg.norm(p.normal_obj - q.normal_obj) > same for q in kept):
             kept.append(p)
     return tuple(kept)
