@@ -14,6 +14,20 @@ OBJECTS = Path(os.environ.get("PIVOTPLAN_OBJECTS", REPO.parent / "shared" / "obj
 DEXNET = OBJECTS / "dexnet"
 DEXNET_NAMES = sorted(p.stem for p in DEXNET.glob("*.stl")) if DEXNET.is_dir() else []
 
+# The keys that `pivotplan prepare --json` and ObjectModel.summary() promise (issue 2).
+SUMMARY_KEYS = (
+    "object",
+    "faces",
+    "watertight",
+    "hull_vertices",
+    "simplified_hull_vertices",
+    "hausdorff",
+    "hausdorff_bound",
+    "placements",
+    "grasps",
+    "com",
+)
+
 needs_dexnet = pytest.mark.skipif(
     not DEXNET_NAMES, reason=f"Dex-Net meshes not found in {DEXNET}; set PIVOTPLAN_OBJECTS"
 )

@@ -10,7 +10,7 @@ from pivotplan.cache import ModelCache, cache_key
 from pivotplan.errors import ModelError, ObjectNotFoundError
 from pivotplan.gripper import Gripper
 
-from .conftest import needs_dexnet
+from .conftest import SUMMARY_KEYS, needs_dexnet
 
 
 @pytest.fixture
@@ -60,18 +60,7 @@ def test_model_content(part):
     assert m.collision_free.shape == (len(m.grasps), 360) and m.collision_free.any(axis=1).all()
     assert m.graph.usable.shape == (len(m.placements), len(m.grasps), 360)
     s = m.summary()
-    for key in (
-        "object",
-        "faces",
-        "watertight",
-        "hull_vertices",
-        "simplified_hull_vertices",
-        "hausdorff",
-        "hausdorff_bound",
-        "placements",
-        "grasps",
-        "com",
-    ):
+    for key in SUMMARY_KEYS:
         assert key in s
 
 

@@ -8,7 +8,7 @@ import trimesh
 
 from pivotplan.cli import main
 
-from .conftest import needs_dexnet
+from .conftest import SUMMARY_KEYS, needs_dexnet
 
 
 @pytest.fixture
@@ -19,19 +19,7 @@ def box_file(write_mesh):
 def test_prepare_json_has_the_documented_keys(box_file, capsys):
     assert main(["prepare", str(box_file), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    for key in (
-        "object",
-        "faces",
-        "watertight",
-        "hull_vertices",
-        "simplified_hull_vertices",
-        "hausdorff",
-        "hausdorff_bound",
-        "placements",
-        "grasps",
-        "com",
-        "seconds",
-    ):
+    for key in (*SUMMARY_KEYS, "seconds"):
         assert key in out
     assert out["placements"] == 6 and out["watertight"] is True and out["cached"] is False
     assert main(["prepare", str(box_file), "--json"]) == 0

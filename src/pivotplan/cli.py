@@ -47,13 +47,14 @@ def _parse_hausdorff(text: str) -> float | str:
     return value
 
 
-def _parse_com(text: str) -> tuple[float, float, float]:
+def _parse_vec3(text: str) -> tuple[float, float, float]:
+    """Three finite numbers ``x,y,z`` (commas or spaces), for --com and the workspace box."""
     try:
         parts = [float(p) for p in text.replace(",", " ").split()]
     except ValueError:
         parts = []
     if len(parts) != 3 or not all(np.isfinite(parts)):
-        raise argparse.ArgumentTypeError(f"--com takes three numbers x,y,z in metres, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected three numbers x,y,z in metres, got {text!r}")
     return (parts[0], parts[1], parts[2])
 
 
@@ -79,7 +80,7 @@ def _object_options(p: argparse.ArgumentParser) -> None:
         help="Hausdorff bound of the simplified hull: metres, or a percentage of the diagonal (default 1%%)",
     )
     g.add_argument("--seed", type=int, default=0, help="seed of the grasp sampler (default 0)")
-    g.add_argument("--com", type=_parse_com, help="centre of mass x,y,z in the object frame, metres")
+    g.add_argument("--com", type=_parse_vec3, help="centre of mass x,y,z in the object frame, metres")
     g.add_argument("--gripper", default=None, help="gripper: 'default', 'unit' or a JSON file of dimensions")
     g.add_argument("--max-grasps", type=int, default=None, help="grasps kept after trimming (default 100)")
     g.add_argument(
@@ -303,16 +304,6 @@ def cmd_objects(args) -> int:
     else:
         print("\n".join(f"{args.collection}:{n}" for n in names))
     return EXIT_OK
-
-
-def _parse_vec3(text: str) -> tuple[float, float, float]:
-    try:
-        parts = [float(p) for p in text.replace(",", " ").split()]
-    except ValueError:
-        parts = []
-    if len(parts) != 3 or not all(np.isfinite(parts)):
-        raise argparse.ArgumentTypeError(f"expected three numbers x,y,z, got {text!r}")
-    return (parts[0], parts[1], parts[2])
 
 
 def _tilt(text: str) -> float:
