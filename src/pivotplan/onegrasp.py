@@ -34,7 +34,6 @@ from .rotations import matrix_from_axis_angle
 __all__ = ["GraspFrame", "Motion", "OneGraspResult", "plan_pick_and_place", "plan_pivoting"]
 
 _DEG = np.pi / 180.0
-_BIG = 1e9
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,43 +178,11 @@ def _held_ok(ctx, gf: GraspFrame, R_obj: np.ndarray, R_grp: np.ndarray, lim: Lim
     return tilt_ok, clear_ok, ws_ok
 
 
-def _gripper_height(ctx, gf: GraspFrame, R_obj: np.ndarray, hull=None) -> np.ndarray:
-    """Height of the gripper origin when the object rests on z = 0, ``(n,)``.
-
-    ``hull`` defaults to the real hull P (exact).
-    """
-    hull = ctx.hull_vertices if hull is None else hull
+def _gripper_height(ctx, gf: GraspFrame, R_obj: np.ndarray) -> np.ndarray:
+    """Height of the gripper origin when the object (real hull P) rests on z = 0, ``(n,)``."""
+    hull = ctx.hull_vertices
     z_rows = R_obj[:, 2, :]  # (n, 3): world z of object-frame directions
     return z_rows @ gf.center - (z_rows @ hull.T).min(axis=1)
-
-
-def _relax_column(c: np.ndarray, feasible: np.ndarray) -> np.ndarray:
-    """1D distance transform: cheapest cost reaching each cell by unit moves within
-    its run of feasible cells (``c[i] = min_k c[k] + |i - k|``)."""
-    idx = np.arange(len(c), dtype=float)
-    seg = np.cumsum(~feasible).astype(float)
-    v = np.where(feasible, c - idx, np.inf)
-    fwd = np.minimum.accumulate(v - seg * _BIG) + seg * _BIG + idx
-    w = np.where(feasible, c + idx, np.inf)[::-1]
-    seg_r = seg[::-1]
-    bwd = (np.minimum.accumulate(w + seg_r * _BIG) - seg_r * _BIG)[::-1] - idx
-    out = np.minimum(fwd, bwd)
-    # A run whose cells are all unreached inherits a neighbour run's value plus a
-    # multiple of _BIG from the running minimum: that is "unreached" too.
-    out[(out >= _BIG / 2) | ~feasible] = np.inf
-    return np.minimum(out, np.where(feasible, c, np.inf))
-
-
-def _shift(c: np.ndarray, k: int) -> np.ndarray:
-    """``out[i] = c[i - k]`` with inf where i - k is out of range."""
-    out = np.full_like(c, np.inf)
-    if k > 0:
-        out[k:] = c[:-k]
-    elif k < 0:
-        out[:k] = c[-k:]
-    else:
-        out[:] = c
-    return out
 
 
 def plan_pivoting(

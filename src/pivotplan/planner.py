@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._gridsearch import yaw_towards
 from .cartesian import place_carry, place_on_table
 from .errors import SettingsError
 from .grasps import GraspSet
@@ -35,7 +36,7 @@ from .onegrasp import (
 from .planfile import Plan, PlanGrasp, PlanStatus, Waypoint
 from .problem import Problem
 from .regrasp import gripper_table_clearance, gripper_tilt
-from .rotations import matrix_from_axis_angle, matrix_from_quaternion, quaternion_from_matrix
+from .rotations import matrix_from_quaternion, quaternion_from_matrix
 
 __all__ = ["PLANNERS", "PlannerSettings", "PlanningContext", "plan"]
 
@@ -376,13 +377,6 @@ class _Search:
     tried: list = field(default_factory=list)
 
 
-def _yaw_towards(R_v: np.ndarray, R_ref: np.ndarray) -> np.ndarray:
-    """The placement rotation turned about the vertical to be closest to R_ref."""
-    M = R_v @ R_ref.T
-    y = np.arctan2(M[0, 1] - M[1, 0], M[0, 0] + M[1, 1])
-    return matrix_from_axis_angle(np.array([0.0, 0, 1]), y) @ R_v
-
-
 def plan(
     model,
     problem: Problem,
@@ -591,7 +585,7 @@ def _edge_pairs(ctx, model, a, b, gf, state, lim, planner, goal, INIT, FINAL):
     if b == FINAL:
         R_b = None
     else:
-        R_b = _yaw_towards(matrix_from_quaternion(model.placements[b].quat_wxyz), R_s)
+        R_b = yaw_towards(matrix_from_quaternion(model.placements[b].quat_wxyz), np.ascontiguousarray(R_s))
         tilt_b = ctx.usable_tilt(gf, b)
     if planner == "pick_and_place":
         # One firm grasp: one gripper angle, usable at both ends.
