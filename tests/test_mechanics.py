@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from pivotplan.mechanics import ContactSet, pivot_plane, sliding_possible, stable_pivot
+from pivotplan.mechanics import ContactSet, jam_vectors, pivot_plane, slide_allowed, stable_pivot
 
 
 def _contact(lo, hi, y=0.0):
@@ -36,17 +36,44 @@ def test_pivot_plane_of_a_horizontal_axis():
     assert abs(tilted.x @ [0, 0, 1]) < 1e-12  # x stays horizontal
 
 
-def test_theorem2_friction_cone_by_hand():
-    plane = pivot_plane(np.array([1.0, 0, 0]))
+def _slides(q_x, q_y, contacts, axis, v, mu=0.5):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    jam = jam_vectors(np.array([q_x]), np.array([q_y]), contacts, pivot_plane(axis), axis)
+    return bool(slide_allowed(jam, np.asarray(v, float), mu)[0])
+
+
+def test_theorem2_by_hand_for_a_horizontal_axis():
+    # Axis along world x: plane x = -y (world), plane y = z. O at the origin.
     o = _contact(0.0, 0.0, 0.0)
-    # mu = 0.5: the cone at O holds |dx| <= 0.5 dy.
-    assert sliding_possible(np.array([1.0]), np.array([1.0]), o, 0.5, plane)[0]
-    assert not sliding_possible(np.array([0.4]), np.array([1.0]), o, 0.5, plane)[0]
-    # A wide contact set: the nearest possible contact decides.
-    assert not sliding_possible(np.array([1.0]), np.array([1.0]), _contact(0.0, 0.8), 0.5, plane)[0]
-    # A steep axis leaves no cone in the plane: sliding is always possible.
-    steep = pivot_plane(np.array([np.sqrt(0.5), 0, np.sqrt(0.5)]))
-    assert sliding_possible(np.array([0.0]), np.array([1.0]), o, 0.5, steep)[0]
+    # Q = (1, 1) in the plane lies outside the cone |dx| <= 0.5 dy: both ways slide.
+    assert _slides(1.0, 1.0, o, [1, 0, 0], [0, 1])
+    assert _slides(1.0, 1.0, o, [1, 0, 0], [0, -1])
+    # Q = (0.4, 1) is inside: O may only move towards Q (world -y), else it jams.
+    # By hand: n = a x (O - Q) = (0, 1, 0.4), ratio (0.4 -/+ 0.5) / 0.4.
+    assert _slides(0.4, 1.0, o, [1, 0, 0], [0, -1])
+    assert not _slides(0.4, 1.0, o, [1, 0, 0], [0, 1])
+    # Sliding along the axis brings no moment about it: always possible.
+    assert _slides(0.4, 1.0, o, [1, 0, 0], [1, 0])
+    # A wide contact set: every possible contact must allow the slide.
+    assert not _slides(1.0, 1.0, _contact(0.0, 0.8), [1, 0, 0], [0, 1])
+
+
+def test_theorem2_for_a_tilted_axis():
+    # Axis at 45 deg: the 2D cone test finds no cone in the pivot plane and would let
+    # the contact slide every way. By hand, with Q at (0.2, 1) in the plane,
+    # n = (-0.1414, 1, 0.1414): the ratio (0.1414 - 0.5 v_y) / 0.1414 forbids +y.
+    o = _contact(0.0, 0.0, 0.0)
+    tilted = [1, 0, 1]
+    assert _slides(0.2, 1.0, o, tilted, [0, -1])
+    assert not _slides(0.2, 1.0, o, tilted, [0, 1])
+    jam = jam_vectors(
+        np.array([0.2]),
+        np.array([1.0]),
+        o,
+        pivot_plane(np.array(tilted) / np.sqrt(2)),
+        np.array(tilted) / np.sqrt(2),
+    )
+    assert np.allclose(jam[0, 0], [-0.2 / np.sqrt(2), 1.0, 0.2 / np.sqrt(2)])
 
 
 def test_theorem3_set_contains_the_real_contact(rng):

@@ -562,12 +562,20 @@ def grid_search(
 
 
 @njit(cache=True)
-def integrate_positions(R_obj, contact, z_off, grasp_center, slide, centre, slide_step, t0):
+def integrate_positions(
+    R_obj, contact, z_off, grasp_center, slide, jam, friction, min_ratio, centre, slide_step, t0
+):
     """Object positions along a held segment resting on the table (top level).
 
     State k keeps the previous state's contact vertex where it is on the table
     (the object turns about it), then its own lowest point touches z = 0; where the
     contact can slide, the gripper also moves up to ``slide_step`` towards ``centre``.
+
+    A slide is taken only if friction lets the contact move that way (Theorem 2 in
+    3D): with n = a x (O - Q) for each corner O of the contact set, the normal force
+    while sliding in the horizontal direction v is the static one times
+    ``n_z / (n_z - mu v.n)``, so the ratio ``(n_z - mu v.n) / n_z`` must be at least
+    ``min_ratio`` (> 0) at every corner; otherwise the contact jams and sticks.
 
     Parameters
     ----------
@@ -578,6 +586,12 @@ def integrate_positions(R_obj, contact, z_off, grasp_center, slide, centre, slid
         World z of that vertex relative to the object origin.
     grasp_center : (3,) float
     slide : (n,) bool
+        Whether the motion into state k may slide at all.
+    jam : (n, c, 3) float
+        ``n = a x (O - Q)`` (world) for c corners O of the contact set of the state
+        each motion starts from.
+    friction : float
+    min_ratio : float
     centre : (2,) float
     slide_step : float
     t0 : (3,) float
@@ -608,7 +622,15 @@ def integrate_positions(R_obj, contact, z_off, grasp_center, slide, centre, slid
             dx = centre[0] - gx
             dy = centre[1] - gy
             dist = math.sqrt(dx * dx + dy * dy)
-            if dist > 1e-12:
+            ok = dist > 1e-12
+            if ok:
+                for j in range(jam.shape[1]):
+                    nz = jam[k, j, 2]
+                    vn = (dx * jam[k, j, 0] + dy * jam[k, j, 1]) / dist
+                    if nz == 0.0 or (nz - friction * vn) / nz < min_ratio:
+                        ok = False
+                        break
+            if ok:
                 f = min(1.0, slide_step / dist)
                 t[k, 0] += dx * f
                 t[k, 1] += dy * f

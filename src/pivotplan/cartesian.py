@@ -14,7 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mechanics import contact_sets, pivot_plane, sliding_possible
+from .mechanics import contact_sets, jam_vectors, pivot_plane
+
+# A slide is planned only where the normal force while sliding stays within 1/0.25 = 4
+# times the static one (see mechanics.jam_vectors): close to a jam, small errors in
+# friction or contact would make it one.
+SLIDE_MIN_RATIO = 0.25
 
 __all__ = ["Placed", "place_carry", "place_on_table"]
 
@@ -72,6 +77,7 @@ def place_on_table(
     # slide[k]: the pivot motion from state k - 1 to k may slide, judged (Theorem 2,
     # robustly) at the state it starts from.
     slide = np.zeros(n, dtype=bool)
+    jam = np.zeros((n, 4, 3))
     pivot = np.array([md == "pivot" for md in modes])
     pivot[0] = False
     if pivot.any():
@@ -85,7 +91,9 @@ def place_on_table(
             verts = ctx.simplified_vertices @ R_obj[sel].transpose(0, 2, 1)
             cs = contact_sets(verts, plane, hausdorff, edges=ctx.simplified_edges, robust=robust)
             q = R_obj[sel] @ m
-            slide[sel + 1] = sliding_possible(q @ plane.x, q @ plane.y, cs, friction, plane)
+            # Theorem 2 in 3D: the direction of each slide is tested as it is taken.
+            jam[sel + 1] = jam_vectors(q @ plane.x, q @ plane.y, cs, plane, R_obj[sel[0]] @ gf.x_obj)
+            slide[sel + 1] = True
     from ._gridsearch import integrate_positions
 
     t = integrate_positions(
@@ -94,6 +102,9 @@ def place_on_table(
         np.ascontiguousarray(z_off),
         np.ascontiguousarray(m, dtype=float),
         slide,
+        jam,
+        float(friction),
+        SLIDE_MIN_RATIO,
         np.ascontiguousarray(centre, dtype=float),
         float(slide_step),
         np.ascontiguousarray(t[0]),

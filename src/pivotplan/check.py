@@ -372,31 +372,32 @@ def check_plan(
                     "condition (3) fails: the grasp is between the contact and the centre of mass",
                 )
             if prev_same:
-                # Theorem 2: if the grasp point is inside the friction cone, the contact sticks.
-                yp = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
-                yp /= np.linalg.norm(yp)
-                t2 = mu**2 * s**2 - (1 - s**2)
+                # Theorem 2 for any axis: the contact may slide only where friction lets
+                # it. Moments about the axis through Q (a frictionless hinge): the table
+                # force f at O must give f . n = const with n = a x (O - Q), and a normal
+                # force N z alone does it with N > 0 (condition 3). Sliding along the
+                # horizontal v adds friction -mu N v, so N (n_z - mu v.n) must keep that
+                # sign: (n_z - mu v.n) / n_z > 0, or the contact jams and sticks.
                 zw0 = V @ R_o[k - 1][2] + t_o[k - 1][2]
                 O0 = V[zw0 <= z_min[k - 1] + tol] @ R_o[k - 1].T + t_o[k - 1]
-                if t2 > 0 and len(O0):
-                    # Judged where the motion starts: Q inside the cone of a contact.
-                    mid0 = R_o[k - 1] @ ((g.p1 + g.p2) / 2.0) + t_o[k - 1]
-                    dx = np.abs((mid0 - O0) @ xp)
-                    dy = np.maximum((mid0 - O0) @ yp, 0.0)
-                    if np.any(dx <= np.sqrt(t2) * dy):
-                        # Sticking: the contact may lift off or roll over an edge, but some
-                        # point of the old contact must stay where it was on the table.
-                        moved = np.linalg.norm(
-                            (((O0 - t_o[k - 1]) @ R_o[k - 1]) @ R_o[k].T + t_o[k] - O0)[:, :2],
-                            axis=1,
-                        )
-                        slide = float(moved.min())
-                        if slide > tol * 10:
+                if len(O0):
+                    moved = (((O0 - t_o[k - 1]) @ R_o[k - 1]) @ R_o[k].T + t_o[k] - O0)[:, :2]
+                    dist = np.linalg.norm(moved, axis=1)
+                    i = int(np.argmin(dist))  # the point that stays on the table
+                    slide = float(dist[i])
+                    if slide > tol * 10:
+                        q0 = R_o[k - 1] @ ((g.p1 + g.p2) / 2.0) + t_o[k - 1]
+                        n = np.cross(axis, O0 - q0)
+                        v = moved[i] / slide
+                        with np.errstate(divide="ignore", invalid="ignore"):
+                            ratio = (n[:, 2] - mu * (n[:, :2] @ v)) / n[:, 2]
+                        if not np.all(ratio > 0):
                             bad(
                                 k,
                                 "no-slip",
                                 slide,
-                                f"the contact slides {slide:.3g} m where Theorem 2 says it sticks",
+                                f"the contact slides {slide:.3g} m in a direction where friction jams "
+                                "it (Theorem 2): the object would stick and turn about it",
                             )
 
     # -- stats

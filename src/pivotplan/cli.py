@@ -316,6 +316,16 @@ def _tilt(text: str) -> float:
     return v
 
 
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (v > 0 and np.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {v:g}")
+    return v
+
+
 def cmd_problems(args) -> int:
     from .problem import ProblemError
     from .sampling import sample_problems
@@ -479,40 +489,12 @@ def _error_plan(model, planner, settings, reason):
     )
 
 
-def _load_plan_mesh(plan, cache: dict):
-    """The ORIGINAL mesh of a plan (file bytes checked), mapped into the object frame."""
-    import hashlib
-
-    import trimesh
-
-    from .planfile import PlanError
-
-    obj = plan.object or {}
-    path = Path(str(obj.get("mesh", "")))
-    key = (str(path), obj.get("mesh_sha256"))
-    if key in cache:
-        return cache[key]
-    if not path.is_file():
-        raise PlanError(f"the plan's mesh file {path} is not there; the checker needs the original mesh")
-    data = path.read_bytes()
-    if obj.get("mesh_sha256") and hashlib.sha256(data).hexdigest() != obj["mesh_sha256"]:
-        raise PlanError(f"{path} has changed since the plan was made (its SHA-256 differs)")
-    try:
-        T = np.asarray(obj["mesh_to_object"], dtype=float).reshape(4, 4)
-        mesh = trimesh.load(str(path), force="mesh")
-    except Exception as exc:
-        raise PlanError(f"cannot read the plan's mesh {path}: {exc}") from None
-    V = np.asarray(mesh.vertices) @ T[:3, :3].T + T[:3, 3]
-    cache[key] = (V, np.asarray(mesh.faces))
-    return cache[key]
-
-
 def cmd_check(args) -> int:
     from .check import check_plan
-    from .planfile import Plan, PlanError
+    from .planfile import Plan, PlanError, load_plan_mesh
 
     target = Path(args.plan)
-    files = sorted(target.glob("*.json")) if target.is_dir() else [target]
+    files = _plan_files(target)
     if not files:
         print(f"error: no plan files in {target}", file=sys.stderr)
         return EXIT_INPUT
@@ -522,7 +504,7 @@ def cmd_check(args) -> int:
     for f in files:
         try:
             plan = Plan.load(f)
-            V, F = _load_plan_mesh(plan, meshes) if plan.solved else (None, None)
+            V, F = load_plan_mesh(plan, meshes) if plan.solved else (None, None)
         except PlanError as exc:
             summary["unreadable"] += 1
             worst = EXIT_INPUT
@@ -586,6 +568,97 @@ def _planning_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--workspace-max", type=_parse_vec3, help="workspace box corner x,y,z (m)")
 
 
+def _plan_files(target: Path) -> list[Path]:
+    return sorted(target.glob("*.json")) if target.is_dir() else [target]
+
+
+def cmd_simulate(args) -> int:
+    from .planfile import Plan, PlanError, load_plan_mesh
+
+    try:
+        from .simulate import SimSettings, simulate_plan
+    except ImportError as exc:
+        print(
+            f"error: the physics replay needs MuJoCo ({exc}); "
+            "install the extra: pip install 'pivotplan[sim]'",
+            file=sys.stderr,
+        )
+        return EXIT_INPUT
+    settings = SimSettings(
+        rotation_speed_deg=args.rotation_speed_deg,
+        translation_speed=args.translation_speed,
+        timestep=args.timestep,
+        contact_timeconst=max(0.004, 4 * args.timestep),
+    )
+    files = _plan_files(Path(args.plan))
+    if not files:
+        print(f"error: no plan files in {args.plan}", file=sys.stderr)
+        return EXIT_INPUT
+    if args.video and len(files) > 1:
+        print("error: --video takes one plan file, not a folder", file=sys.stderr)
+        return EXIT_INPUT
+    if args.video and Path(args.video).suffix.lower() not in (".mp4", ".gif"):
+        print(f"error: --video {args.video}: the file must end in .mp4 or .gif", file=sys.stderr)
+        return EXIT_INPUT
+    meshes: dict = {}
+    worst = EXIT_OK
+    summary = {"plans": 0, "succeeded": 0, "failed": 0, "unreadable": 0, "not_solved": 0}
+    for f in files:
+        try:
+            plan = Plan.load(f)
+            if not plan.solved or not plan.waypoints:
+                summary["not_solved"] += 1
+                out = {"plan": str(f), "status": plan.status.value}
+                print(json.dumps(out) if args.json else f"{f}: {plan.status.value} (nothing to simulate)")
+                if len(files) == 1:
+                    worst = EXIT_INPUT
+                continue
+            V, F = load_plan_mesh(plan, meshes)
+            report = simulate_plan(plan, V, F, settings, video=args.video)
+        except PlanError as exc:
+            summary["unreadable"] += 1
+            worst = EXIT_INPUT
+            out = {"plan": str(f), "status": "unreadable", "reason": str(exc)}
+            print(json.dumps(out) if args.json else f"{f}: cannot simulate: {exc}")
+            continue
+        summary["plans"] += 1
+        summary["succeeded" if report.success else "failed"] += 1
+        if not report.success:
+            worst = max(worst, 1)
+        if args.json:
+            print(json.dumps({"plan": str(f), **report.to_dict(per_waypoint=not args.summary_only)}))
+            continue
+        verdict = "SUCCEEDED" if report.success else "FAILED"
+        print(
+            f"{f}: {verdict} in simulation: final orientation error "
+            f"{report.final_orientation_error_deg:.2f} deg, "
+            f"largest {report.max_orientation_error_deg:.2f} deg, final position error "
+            f"{report.final_position_error / report.size:.2%} of the object size"
+        )
+        for reason in report.reasons:
+            print(f"  {reason}")
+        print(
+            f"  {len(report.waypoints)} waypoints, {report.sim_time_s:.1f} s simulated "
+            f"in {report.wall_time_s:.1f} s; "
+            f"mass {report.mass:.3g} kg from the {report.mass_source}"
+        )
+        print(
+            f"  thresholds: final error <= {settings.final_error_deg} deg and <= "
+            f"{settings.final_position_error:.0%} of the size; topple > {settings.topple_deg} deg; "
+            f"lift > {settings.lift_tol:.0%}, slide > {settings.slide_tol:.0%} of the size"
+        )
+        if args.video:
+            print(f"  video: {args.video}")
+    if len(files) > 1:
+        print(
+            json.dumps({"summary": summary})
+            if args.json
+            else f"{summary['succeeded']} succeeded, {summary['failed']} failed, {summary['not_solved']} not "
+            f"solved, {summary['unreadable']} unreadable, of {len(files)} files"
+        )
+    return worst
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pivotplan",
@@ -628,6 +701,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="one JSON line per plan")
     p.add_argument("--max-violations", type=int, default=10, help="violations listed per plan")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("simulate", help="replay plan files in MuJoCo physics (needs the sim extra)")
+    p.add_argument("plan", help="a plan file, or a folder of them")
+    p.add_argument("--video", help="write an offscreen animation (.mp4 or .gif) of one plan")
+    p.add_argument("--json", action="store_true", help="one JSON line per plan")
+    p.add_argument("--summary-only", action="store_true", help="with --json: leave out the per-waypoint list")
+    p.add_argument(
+        "--rotation-speed-deg", type=_positive, default=45.0, help="gripper/object rotation speed (45 deg/s)"
+    )
+    p.add_argument(
+        "--translation-speed", type=_positive, default=0.25, help="translation speed, object sizes/s (0.25)"
+    )
+    p.add_argument("--timestep", type=_positive, default=0.001, help="integration step, seconds (0.001)")
+    p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("objects", help="list the built-in objects")
     p.add_argument("collection", choices=["ycb", "dexnet"], nargs="?", default="ycb")

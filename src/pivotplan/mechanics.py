@@ -26,8 +26,9 @@ __all__ = [
     "PivotPlane",
     "contact_sets",
     "hull_edges",
+    "jam_vectors",
     "pivot_plane",
-    "sliding_possible",
+    "slide_allowed",
     "stable_pivot",
 ]
 
@@ -72,13 +73,15 @@ class ContactSet:
     ----------
     x_lo, x_hi : (k,) float
         Range of the contact's x coordinate.
-    y_lo : (k,) float
-        Lowest in-plane y of a possible contact (for the friction cone test).
+    y_lo, y_hi : (k,) float
+        Range of the contact's in-plane y (for the friction tests); ``y_hi``
+        defaults to ``y_lo``.
     """
 
     x_lo: np.ndarray
     x_hi: np.ndarray
     y_lo: np.ndarray
+    y_hi: np.ndarray | None = None
 
 
 def contact_sets(
@@ -123,12 +126,14 @@ def contact_sets(
         x_lo = np.where(low, px, np.inf).min(axis=1) - r
         x_hi = np.where(low, px, -np.inf).max(axis=1) + r
         y_lo = np.where(low, py, np.inf).min(axis=1) - r
-        return ContactSet(x_lo, x_hi, y_lo)
+        y_hi = np.where(low, py, -np.inf).max(axis=1) + r
+        return ContactSet(x_lo, x_hi, y_lo, y_hi)
     level = a + hausdorff
     low = z <= level
     x_lo = np.where(low, px, np.inf).min(axis=1)
     x_hi = np.where(low, px, -np.inf).max(axis=1)
     y_lo = np.where(low, py, np.inf).min(axis=1)
+    y_hi = np.where(low, py, -np.inf).max(axis=1)
     i, j = edges[:, 0], edges[:, 1]
     zi, zj = z[:, i], z[:, j]
     cross = (zi <= level) != (zj <= level)
@@ -139,7 +144,8 @@ def contact_sets(
     x_lo = np.minimum(x_lo, np.where(cross, cx, np.inf).min(axis=1)) - hausdorff
     x_hi = np.maximum(x_hi, np.where(cross, cx, -np.inf).max(axis=1)) + hausdorff
     y_lo = np.minimum(y_lo, np.where(cross, cy, np.inf).min(axis=1)) - hausdorff
-    return ContactSet(x_lo, x_hi, y_lo)
+    y_hi = np.maximum(y_hi, np.where(cross, cy, -np.inf).max(axis=1)) + hausdorff
+    return ContactSet(x_lo, x_hi, y_lo, y_hi)
 
 
 def hull_edges(faces: np.ndarray) -> np.ndarray:
@@ -177,23 +183,60 @@ def stable_pivot(
     return right | left
 
 
-def sliding_possible(
-    q_x: np.ndarray, q_y: np.ndarray, contacts: ContactSet, friction: float, plane: PivotPlane
-) -> np.ndarray:
-    """Theorem 2: whether the contact can slide, for every possible contact.
+def jam_vectors(q_x: np.ndarray, q_y: np.ndarray, contacts: ContactSet, plane: PivotPlane, axis: np.ndarray):
+    """Moment directions ``n = a x (O - Q)`` at the four corners of each contact set.
 
-    The friction cone at O, cut by the pivot plane, has half-angle ``alpha`` with
-    ``tan(alpha)^2 = mu^2 s^2 - (1 - s^2)`` about the in-plane up direction (for a
-    horizontal axis, ``tan(alpha) = mu``). Sliding is possible when Q is outside
-    that cone for every O in the contact set.
+    Theorem 2 in 3D. With the hinge at Q free about the grasp axis a, only the
+    table force's moment about a, ``f . n``, must balance gravity's. Under condition
+    (3) a normal force alone does it (``N n_z > 0``), so sticking is always possible;
+    sliding in the horizontal direction v brings friction ``-mu N v`` and needs
+    ``N (n_z - mu v.n)`` of the same sign, i.e. ``(n_z - mu v.n) / n_z > 0``. Where
+    this fails the contact jams: the gripper would press the object into the table.
+    For a horizontal axis this is the paper's Theorem 2 (with Q inside the friction
+    cone, O may only slide towards Q). The four corners bound the contact set, and
+    both tests are linear in O, so they hold for the whole set if they hold there.
+
+    Parameters
+    ----------
+    q_x, q_y : (k,) float
+        Grasp point in pivot-plane coordinates.
+    contacts : ContactSet
+    plane : PivotPlane
+    axis : (3,) float
+        Unit grasp axis in the world (the plane's normal).
+
+    Returns
+    -------
+    (k, 4, 3) float
+    """
+    y_hi = contacts.y_lo if contacts.y_hi is None else contacts.y_hi
+    xs = np.stack([contacts.x_lo, contacts.x_hi, contacts.x_lo, contacts.x_hi], axis=1) - q_x[:, None]
+    ys = np.stack([contacts.y_lo, contacts.y_lo, y_hi, y_hi], axis=1) - q_y[:, None]
+    d = xs[..., None] * plane.x + ys[..., None] * plane.y
+    return np.cross(np.asarray(axis, dtype=float), d)
+
+
+def slide_allowed(jam: np.ndarray, v: np.ndarray, friction: float, min_ratio: float = 0.0) -> np.ndarray:
+    """Whether the contact may slide in horizontal direction ``v`` (see :func:`jam_vectors`).
+
+    Parameters
+    ----------
+    jam : (k, c, 3) float
+    v : (k, 2) or (2,) float
+        Horizontal sliding direction of the contact (normalised here).
+    friction : float
+    min_ratio : float
+        Required ``(n_z - mu v.n) / n_z``: the normal force while sliding is at most
+        ``1 / min_ratio`` times the static one.
 
     Returns
     -------
     (k,) bool
     """
-    t2 = friction**2 * plane.s**2 - (1.0 - plane.s**2)
-    if t2 <= 0:  # the cone does not reach the plane: nothing in the plane can stick
-        return np.ones(np.shape(q_x), dtype=bool)
-    tan_a = np.sqrt(t2)
-    dx = np.maximum(np.maximum(contacts.x_lo - q_x, q_x - contacts.x_hi), 0.0)
-    return dx > tan_a * np.maximum(q_y - contacts.y_lo, 0.0)
+    v = np.broadcast_to(np.asarray(v, dtype=float), (jam.shape[0], 2))
+    v = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
+    nz = jam[..., 2]
+    vn = jam[..., 0] * v[:, None, 0] + jam[..., 1] * v[:, None, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(nz != 0.0, (nz - friction * vn) / nz, -np.inf)
+    return np.all(ratio >= max(min_ratio, 1e-12), axis=1)

@@ -23,7 +23,16 @@ import numpy as np
 
 from .errors import PivotplanError
 
-__all__ = ["MODES", "PLAN_SCHEMA", "Plan", "PlanError", "PlanGrasp", "PlanStatus", "Waypoint"]
+__all__ = [
+    "MODES",
+    "PLAN_SCHEMA",
+    "Plan",
+    "PlanError",
+    "PlanGrasp",
+    "PlanStatus",
+    "Waypoint",
+    "load_plan_mesh",
+]
 
 PLAN_SCHEMA = "pivotplan.plan/1"
 MODES = ("pivot", "roll", "carry", "free")
@@ -221,3 +230,51 @@ def _vec(value, n: int) -> np.ndarray:
     if arr.shape != (n,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"expected {n} finite numbers, got {value!r}")
     return arr
+
+
+def load_plan_mesh(plan: Plan, cache: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The ORIGINAL mesh that a plan names, mapped into the object frame.
+
+    The file's bytes are checked against ``object.mesh_sha256`` so that a plan is
+    never checked or simulated against a different object.
+
+    Parameters
+    ----------
+    plan : Plan
+    cache : dict, optional
+        Reused between calls, keyed by (path, digest).
+
+    Returns
+    -------
+    vertices_obj : (n, 3) float
+        Vertices in the object frame (the file mapped by ``mesh_to_object``).
+    faces : (m, 3) int
+
+    Raises
+    ------
+    PlanError
+        When the mesh file is missing, changed or unreadable.
+    """
+    import hashlib
+
+    import trimesh
+
+    cache = {} if cache is None else cache
+    obj = plan.object or {}
+    path = Path(str(obj.get("mesh", "")))
+    key = (str(path), obj.get("mesh_sha256"))
+    if key in cache:
+        return cache[key]
+    if not path.is_file():
+        raise PlanError(f"the plan's mesh file {path} is not there; the original mesh is needed")
+    data = path.read_bytes()
+    if obj.get("mesh_sha256") and hashlib.sha256(data).hexdigest() != obj["mesh_sha256"]:
+        raise PlanError(f"{path} has changed since the plan was made (its SHA-256 differs)")
+    try:
+        T = np.asarray(obj["mesh_to_object"], dtype=float).reshape(4, 4)
+        mesh = trimesh.load(str(path), force="mesh")
+    except Exception as exc:
+        raise PlanError(f"cannot read the plan's mesh {path}: {exc}") from None
+    V = np.asarray(mesh.vertices) @ T[:3, :3].T + T[:3, 3]
+    cache[key] = (V, np.asarray(mesh.faces))
+    return cache[key]

@@ -21,6 +21,7 @@ __all__ = [
     "quaternion_angle",
     "quaternion_from_matrix",
     "quaternion_multiply",
+    "quaternion_slerp",
     "rotation_between_vectors",
     "unit",
 ]
@@ -172,6 +173,34 @@ def quaternion_angle(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
     """Angle in radians of the rotation between two quaternions (q ~ -q)."""
     d = np.abs(np.sum(np.asarray(q_a) * np.asarray(q_b), axis=-1))
     return 2.0 * np.arccos(np.clip(d, -1.0, 1.0))
+
+
+def quaternion_slerp(q_a: np.ndarray, q_b: np.ndarray, s: float) -> np.ndarray:
+    """Spherical interpolation from ``q_a`` (s = 0) to ``q_b`` (s = 1), shortest way.
+
+    Parameters
+    ----------
+    q_a, q_b : (4,) float
+        Unit ``[w, x, y, z]`` quaternions.
+    s : float
+        Interpolation parameter in [0, 1].
+
+    Returns
+    -------
+    (4,) float
+        Unit quaternion.
+    """
+    a = np.asarray(q_a, dtype=float)
+    b = np.asarray(q_b, dtype=float)
+    d = float(a @ b)
+    if d < 0.0:
+        b, d = -b, -d
+    if d > 0.9995:  # nearly equal: linear interpolation is exact to rounding
+        q = a + s * (b - a)
+        return q / np.linalg.norm(q)
+    theta = np.arccos(min(d, 1.0))
+    q = (np.sin((1.0 - s) * theta) * a + np.sin(s * theta) * b) / np.sin(theta)
+    return q / np.linalg.norm(q)
 
 
 def matrix_from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
