@@ -38,7 +38,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco
 
-from .errors import SettingsError
+from .errors import PivotplanError, SettingsError
 from .planfile import HELD_MODES, Plan, PlanError
 from .rotations import (
     matrix_from_quaternion,
@@ -47,7 +47,19 @@ from .rotations import (
     quaternion_slerp,
 )
 
-__all__ = ["SimReport", "SimSettings", "WaypointSim", "simulate_plan", "solid_mass_properties"]
+__all__ = [
+    "SimReport",
+    "SimSettings",
+    "SimulationError",
+    "WaypointSim",
+    "simulate_plan",
+    "solid_mass_properties",
+]
+
+
+class SimulationError(PivotplanError):
+    """The replay cannot run (for example, no OpenGL for the video)."""
+
 
 MODE_RGBA = {
     "pivot": (0.95, 0.55, 0.10, 1.0),
@@ -592,8 +604,14 @@ def simulate_plan(
     if video is not None:
         from .video import FrameWriter
 
+        try:
+            renderer = mujoco.Renderer(m, height=video_size[1], width=video_size[0])
+        except Exception as exc:  # no OpenGL context: say how to get one
+            raise SimulationError(
+                f"offscreen rendering is not available ({exc}); set MUJOCO_GL=egl (or osmesa) "
+                "before starting, or leave out the video"
+            ) from None
         writer = FrameWriter(video, fps)
-        renderer = mujoco.Renderer(m, height=video_size[1], width=video_size[0])
         sink = _frame_sink(plan, sc, renderer, writer)
     try:
         rp = _Replay(plan, sc, s, sink, fps)

@@ -1,0 +1,188 @@
+"""The MuJoCo physics replay: accepted plans hold up, unstable pivots topple."""
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering, before MuJoCo loads
+pytest.importorskip("mujoco")
+
+import pivotplan
+from pivotplan.check import check_plan
+from pivotplan.planfile import Plan, PlanError
+from pivotplan.planner import PlanningContext, plan
+from pivotplan.sampling import sample_problems
+from pivotplan.simulate import SimSettings, simulate_plan, solid_mass_properties
+
+pytestmark = pytest.mark.sim
+
+
+@pytest.fixture(scope="module")
+def mug():
+    try:
+        m = pivotplan.prepare("dexnet:mug", normalize=True)
+    except pivotplan.PivotplanError as exc:
+        pytest.skip(str(exc))
+    ctx = PlanningContext(m)
+    plans = []
+    for prob in sample_problems(m, 4, tilt_limit_deg=40, rng=np.random.default_rng(5)):
+        p = plan(m, prob, context=ctx)
+        if p.solved:
+            plans.append(p)
+    assert len(plans) >= 2
+    return m, plans
+
+
+def _sim(m, p, **kw):
+    return simulate_plan(p, m.mesh.vertices, m.mesh.faces, **kw)
+
+
+def test_checked_plans_end_within_the_thresholds(mug):
+    m, plans = mug
+    for p in plans[:2]:
+        assert check_plan(p, m.mesh.vertices, m.mesh.faces).ok
+        r = _sim(m, p)
+        assert r.success, r.reasons
+        assert r.final_orientation_error_deg < r.settings.final_error_deg
+        assert not (r.toppled or r.lost_table or r.slid)
+        assert len(r.waypoints) == len(p.waypoints)
+
+
+def _box_pivot_plan(grasp_x_obj: float, grasp_z_obj: float, n: int = 40):
+    """A 0.4 x 0.1 x 0.2 m box tilted 30 deg about y, resting on an edge, held still
+    by a pivot grasp along y through the object point (x, 0, z)."""
+    import trimesh
+
+    from pivotplan.planfile import PlanGrasp, PlanStatus, Waypoint
+    from pivotplan.rotations import matrix_from_axis_angle, quaternion_from_matrix
+
+    box = trimesh.creation.box(extents=[0.4, 0.1, 0.2])
+    R = matrix_from_axis_angle(np.array([0.0, 1.0, 0.0]), np.radians(30.0))
+    pos = np.array([0.0, 0.0, -(box.vertices @ R.T)[:, 2].min()])
+    q_obj = quaternion_from_matrix(R)
+    p1, p2 = np.array([grasp_x_obj, -0.05, grasp_z_obj]), np.array([grasp_x_obj, 0.05, grasp_z_obj])
+    R_g = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # x = world y, palm down
+    w = Waypoint("pivot", "0", pos, q_obj, R @ ((p1 + p2) / 2) + pos, quaternion_from_matrix(R_g))
+    settings = {
+        "tilt_limit_deg": 40.0,
+        "friction_table": 0.5,
+        "workspace_min": [-1, -1, 0],
+        "workspace_max": [1, 1, 1],
+    }
+    p = Plan(
+        "pivoting",
+        PlanStatus.SOLVED,
+        None,
+        {},
+        {"mesh": "box", "com": [0.0, 0.0, 0.0], "mesh_to_object": np.eye(4).tolist(), "hull_hausdorff": 0.0},
+        settings,
+        {"0": PlanGrasp(p1, p2, ())},
+        (w,) * n,
+    )
+    return p, box, R, pos
+
+
+def test_theorem1_decides_whether_a_held_box_topples():
+    # Tilted 30 deg about y, the box rests on its edge at world x = 0.2 cos 30 - 0.1 sin 30
+    # = 0.123 m from the centre of mass (x = 0). Condition (3): the grasp point Q must not
+    # lie between them in x.
+    stable, box, R, pos = _box_pivot_plan(0.15, 0.02)  # Q at x = 0.140: beyond O
+    unstable, *_ = _box_pivot_plan(0.07, 0.0)  # Q at x = 0.061: between O and C
+    for p, expect in ((stable, True), (unstable, False)):
+        q = R @ ((p.grasps["0"].p1 + p.grasps["0"].p2) / 2) + pos
+        o_x = (box.vertices @ R.T + pos)[np.argmin((box.vertices @ R.T)[:, 2]), 0]
+        assert ((q[0] - 0.0) * (q[0] - o_x) > 0) == expect
+        r = simulate_plan(p, box.vertices, box.faces)
+        assert r.success == expect, r.reasons
+        assert r.toppled != expect
+    # Unstable: the box swings about the grasp until its other edge meets the table.
+    r = simulate_plan(unstable, box.vertices, box.faces)
+    assert r.max_orientation_error_deg > 20.0
+    assert any("toppled" in reason for reason in r.reasons)
+
+
+def test_replay_is_deterministic(mug):
+    m, plans = mug
+    short = dataclasses.replace(plans[0], waypoints=plans[0].waypoints[:30])
+    a, b = _sim(m, short), _sim(m, short)
+    assert a.to_dict()["waypoints"] == b.to_dict()["waypoints"]
+
+
+def test_mass_properties_of_a_box_by_hand():
+    import trimesh
+
+    box = trimesh.creation.box(extents=[0.2, 0.1, 0.4])
+    mass, inertia, source = solid_mass_properties(box.vertices, box.faces, np.zeros(3), 1000.0)
+    assert source == "mesh"
+    assert mass == pytest.approx(1000.0 * 0.2 * 0.1 * 0.4)
+    # I_xx = m (b^2 + c^2) / 12 for a box of sides a, b, c.
+    assert inertia[0, 0] == pytest.approx(mass * (0.1**2 + 0.4**2) / 12.0)
+    assert inertia[2, 2] == pytest.approx(mass * (0.2**2 + 0.1**2) / 12.0)
+    # About a point 0.1 m off the centre along x: parallel axis theorem.
+    _, shifted, _ = solid_mass_properties(box.vertices, box.faces, np.array([0.1, 0, 0]), 1000.0)
+    assert shifted[1, 1] == pytest.approx(inertia[1, 1] + mass * 0.1**2)
+    # An open mesh falls back to its convex hull, and says so.
+    mass_open, _, source = solid_mass_properties(box.vertices, box.faces[:-2], np.zeros(3), 1000.0)
+    assert "convex hull" in source and mass_open == pytest.approx(mass)
+
+
+def test_settings_are_validated():
+    with pytest.raises(pivotplan.PivotplanError, match="timestep"):
+        SimSettings(timestep=0.0)
+    with pytest.raises(pivotplan.PivotplanError, match="twice the timestep"):
+        SimSettings(timestep=0.01, contact_timeconst=0.01)
+
+
+def test_unsolved_plans_are_refused(mug):
+    m, plans = mug
+    empty = dataclasses.replace(plans[0], waypoints=())
+    with pytest.raises(PlanError, match="solved"):
+        _sim(m, empty)
+
+
+def test_cli_simulate_with_video(mug, tmp_path):
+    from pivotplan.cli import main
+
+    _, plans = mug
+    short = dataclasses.replace(plans[0], waypoints=plans[0].waypoints[:12])
+    # The plan file names the mesh; the CLI reads it back from there.
+    f = short.save(tmp_path / "short.json")
+    video = tmp_path / "short.gif"
+    assert main(["simulate", str(f), "--video", str(video)]) == 0
+    assert video.stat().st_size > 1000
+    from PIL import Image
+
+    with Image.open(video) as im:
+        assert im.n_frames >= 5
+        frame = np.asarray(im.convert("RGB"))
+    assert frame.std() > 10  # a picture, not a blank frame
+
+
+def test_cli_simulate_exit_codes(mug, tmp_path, capsys):
+    from pivotplan.cli import main
+
+    _, plans = mug
+    assert main(["simulate", str(tmp_path / "missing.json")]) == 2
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert main(["simulate", str(bad)]) == 2
+    assert "not valid JSON" in capsys.readouterr().out
+    good = plans[0].save(tmp_path / "good.json")
+    assert main(["simulate", str(good), "--video", str(tmp_path / "v.avi")]) == 2
+    assert main(["simulate", str(good), "--json", "--summary-only"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["success"] is True and "waypoints" not in out
+    assert Plan.load(good).solved
+
+
+def test_core_never_imports_mujoco():
+    code = (
+        "import sys, pivotplan, pivotplan.cli, pivotplan.check, pivotplan.planner;"
+        "assert 'mujoco' not in sys.modules, 'mujoco imported by the core'"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
