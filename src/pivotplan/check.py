@@ -158,7 +158,7 @@ def check_plan(
     ws_max = np.asarray(settings["workspace_max"], dtype=float)
     mu = float(settings["friction_table"])
     com = np.asarray(plan.object.get("com"), dtype=float)
-    collider = ObjectCollider(V, faces)
+    collider = _collider(V, faces)
     boxes = {}
     for gid, g in plan.grasps.items():
         try:
@@ -169,10 +169,13 @@ def check_plan(
             c, h = np.zeros((0, 3)), np.zeros((0, 3))
         boxes[gid] = (c, h)
 
-    R_o = [matrix_from_quaternion(unit(w.object_quat_wxyz)) for w in wps]
-    R_g = [matrix_from_quaternion(unit(w.gripper_quat_wxyz)) for w in wps]
+    R_o = matrix_from_quaternion(unit(np.array([w.object_quat_wxyz for w in wps])))
+    R_g = matrix_from_quaternion(unit(np.array([w.gripper_quat_wxyz for w in wps])))
     t_o = [w.object_pos for w in wps]
-    z_min = [float(np.min(V @ R[2] + t[2])) for R, t in zip(R_o, t_o, strict=True)]
+    # Heights of every vertex at every waypoint, (n_vertices, n_waypoints).
+    Zw = V @ R_o[:, 2, :].T + np.array([t[2] for t in t_o])
+    z_min = Zw.min(axis=0)
+    box_queries: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
 
     # -- start and end match the problem
     prob = plan.problem or {}
@@ -260,8 +263,7 @@ def check_plan(
                 if d > tol * 10:
                     bad(k, "free-still", d, "the released object moves")
             # statically stable on the real mesh: COM over the support polygon
-            zw = V @ R_o[k][2] + t_o[k][2]
-            low = V[zw <= z_min[k] + tol] @ R_o[k].T + t_o[k]
+            low = V[Zw[:, k] <= z_min[k] + tol] @ R_o[k].T + t_o[k]
             poly = convex_polygon_2d(low[:, :2])
             c = R_o[k] @ com + t_o[k]
             m = polygon_signed_distance(c[:2], poly) if len(poly) else -np.inf
@@ -313,14 +315,7 @@ def check_plan(
                 )
             R_go = R_o[k].T @ R_g[k]
             centers_o = (centers_w - t_o[k]) @ R_o[k]
-            hit = collider.boxes_collide(centers_o, np.tile(R_go, (len(c), 1, 1)), h)
-            if hit.any():
-                bad(
-                    k,
-                    "object-collision",
-                    int(hit.sum()),
-                    f"{int(hit.sum())} gripper box(es) collide with the object",
-                )
+            box_queries.append((k, centers_o, np.tile(R_go, (len(c), 1, 1)), h))
         # -- mode rules between consecutive held waypoints of one grasp
         prev_same = k > 0 and wps[k - 1].mode in HELD_MODES and wps[k - 1].grasp == w.grasp
         if prev_same:
@@ -360,8 +355,7 @@ def check_plan(
                 bad(k, "pivot-stable", 0, "pivoting about a vertical axis")
                 continue
             xp /= s
-            zw = V @ R_o[k][2] + t_o[k][2]
-            contact_w = V[zw <= z_min[k] + tol] @ R_o[k].T + t_o[k]
+            contact_w = V[Zw[:, k] <= z_min[k] + tol] @ R_o[k].T + t_o[k]
             com_w = R_o[k] @ com + t_o[k]
             val = _theorem1(float(mid @ xp), float(com_w @ xp), contact_w @ xp)
             if not val > 0:
@@ -378,8 +372,7 @@ def check_plan(
                 # force N z alone does it with N > 0 (condition 3). Sliding along the
                 # horizontal v adds friction -mu N v, so N (n_z - mu v.n) must keep that
                 # sign: (n_z - mu v.n) / n_z > 0, or the contact jams and sticks.
-                zw0 = V @ R_o[k - 1][2] + t_o[k - 1][2]
-                O0 = V[zw0 <= z_min[k - 1] + tol] @ R_o[k - 1].T + t_o[k - 1]
+                O0 = V[Zw[:, k - 1] <= z_min[k - 1] + tol] @ R_o[k - 1].T + t_o[k - 1]
                 if len(O0):
                     moved = (((O0 - t_o[k - 1]) @ R_o[k - 1]) @ R_o[k].T + t_o[k] - O0)[:, :2]
                     dist = np.linalg.norm(moved, axis=1)
@@ -430,4 +423,31 @@ def check_plan(
         given = stats.get(key)
         if not isinstance(given, int | float) or abs(given - value) > tol_abs + 1e-4 * abs(value):
             bad(None, "stats", value, f"{key} is {given}, the held waypoints give {value:.6g}")
+    # -- gripper boxes against the object, all waypoints in one query
+    if box_queries:
+        hit = collider.boxes_collide(
+            np.concatenate([q[1] for q in box_queries]),
+            np.concatenate([q[2] for q in box_queries]),
+            np.concatenate([q[3] for q in box_queries]),
+        )
+        at = np.repeat([q[0] for q in box_queries], [len(q[1]) for q in box_queries])
+        for k in np.unique(at[hit]):
+            n_hit = int(hit[at == k].sum())
+            bad(int(k), "object-collision", n_hit, f"{n_hit} gripper box(es) collide with the object")
+    out.sort(key=lambda v: -1 if v.waypoint is None else v.waypoint)
     return CheckReport(tuple(out), len(wps))
+
+
+_COLLIDERS: dict = {}
+
+
+def _collider(V: np.ndarray, faces: np.ndarray) -> ObjectCollider:
+    """An ObjectCollider for this mesh, reused across plans of the same object."""
+    import hashlib
+
+    key = hashlib.sha1(np.ascontiguousarray(V).tobytes() + np.ascontiguousarray(faces).tobytes()).hexdigest()
+    if key not in _COLLIDERS:
+        if len(_COLLIDERS) >= 4:
+            _COLLIDERS.pop(next(iter(_COLLIDERS)))
+        _COLLIDERS[key] = ObjectCollider(V, faces)
+    return _COLLIDERS[key]

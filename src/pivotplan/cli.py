@@ -659,6 +659,129 @@ def cmd_simulate(args) -> int:
     return worst
 
 
+QUICK_OBJECTS = ("dexnet:mug", "dexnet:bar_clamp", "dexnet:part1")
+
+
+def _bench_objects(args) -> list[str]:
+    from .objects import MESH_SUFFIXES, objects_root
+
+    specs: list[str] = []
+    for item in args.objects:
+        path = Path(item)
+        if path.is_dir():
+            found = sorted(str(p) for p in path.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
+            if not found:
+                raise SettingsError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) in the folder {path}")
+            specs += found
+        else:
+            specs.append(item)
+    if not specs:
+        if args.quick:
+            return list(QUICK_OBJECTS)
+        names = sorted(p.stem for p in (objects_root() / "dexnet").glob("*.stl"))
+        if not names:
+            raise SettingsError(
+                f"no Dex-Net meshes in {objects_root() / 'dexnet'}; set PIVOTPLAN_OBJECTS or name objects"
+            )
+        specs = [f"dexnet:{n}" for n in names]
+    return specs[:3] if args.quick else specs
+
+
+def cmd_bench(args) -> int:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from tqdm import tqdm
+
+    from .api import prepare_with_report
+    from .study import StudySettings, object_label, run_batch, summarize
+    from .studyreport import write_csv, write_json_summary, write_plots, write_summary
+
+    specs = _bench_objects(args)
+    tilts = tuple(
+        float(t) for t in (args.tilts or ("20,40,60" if args.quick else "10,20,30,40,50,60,70,80")).split(",")
+    )
+    n = args.n if args.n is not None else (5 if args.quick else 100)
+    settings = StudySettings(
+        n=n,
+        tilts=tilts,
+        seed=args.seed,
+        sim_per_batch=args.sim_per_batch,
+        normalize=not args.no_normalize,
+        units=args.units,
+    )
+    labels = [object_label(s) for s in specs]
+    if len(set(labels)) != len(labels):
+        raise SettingsError("two objects have the same file name; rename one so their rows can be told apart")
+    out_dir = Path(args.out_dir)
+    t0 = time.perf_counter()
+    # Models first, in this process: the batches then load them from the cache.
+    for spec in tqdm(specs, desc="object models", unit="object", disable=args.no_progress):
+        prepare_with_report(spec, normalize=settings.normalize, units=settings.units)
+    jobs = [(spec, t) for spec in specs for t in tilts]
+    rows = []
+    workers = max(1, args.workers or os.cpu_count() or 1)
+    bar = tqdm(total=len(jobs), desc="batches", unit="batch", disable=args.no_progress)
+    if workers == 1:
+        for spec, t in jobs:
+            rows += run_batch(spec, t, settings)
+            bar.update()
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futures = [pool.submit(run_batch, spec, t, settings) for spec, t in jobs]
+            for fut in as_completed(futures):
+                rows += fut.result()
+                bar.update()
+    bar.close()
+    order = {(object_label(s), float(t)): i for i, (s, t) in enumerate(jobs)}
+    rows.sort(key=lambda r: (order[(r.object, r.tilt_limit_deg)], r.planner != "pivoting", r.problem))
+    wall = time.perf_counter() - t0
+    summaries = summarize(rows)
+    meta = {
+        "objects": labels,
+        "problems_per_batch": n,
+        "tilts": list(tilts),
+        "seed": args.seed,
+        "workers": workers,
+        "wall_s": round(wall, 1),
+        "sim_per_batch": args.sim_per_batch,
+    }
+    header = (
+        f"# pivotplan bench\n\n{len(specs)} objects ({', '.join(labels)}), {n} problems per object and tilt "
+        f"limit, seed {args.seed}; {wall:.0f} s on {workers} workers."
+    )
+    write_csv(rows, out_dir / "problems.csv")
+    write_summary(summaries, out_dir / "summary.md", header=header)
+    write_json_summary(summaries, out_dir / "summary.json", meta)
+    plots = write_plots(summaries, out_dir)
+    print(f"{len(rows) // 2} problems x 2 planners in {wall:.0f} s on {workers} workers")
+    print("tilt  pivoting  pick-and-place  (solved / problems; check passes; simulated ok)")
+    for t in tilts:
+        cells = []
+        for planner in ("pivoting", "pick_and_place"):
+            s = next((x for x in summaries if x.planner == planner and x.tilt_limit_deg == t), None)
+            cells.append(
+                f"{s.solved}/{s.problems} check {s.checked_ok}/{s.solved} sim {s.sim_ok}/{s.simulated}"
+                if s
+                else "-"
+            )
+        print(f"{t:4g}  {cells[0]:34s}  {cells[1]}")
+    print(
+        f"results in {out_dir}/: problems.csv, summary.md, summary.json" + (", fig6a-d PNG" if plots else "")
+    )
+    if not plots:
+        print("(no plots: matplotlib is not installed; pip install 'pivotplan[viz]')")
+    bad = sum(s.solved - s.checked_ok for s in summaries)
+    if bad:
+        print(
+            f"warning: {bad} solved plans failed the checker (see check_rules in problems.csv)",
+            file=sys.stderr,
+        )
+        return 1
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pivotplan",
@@ -715,6 +838,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--timestep", type=_positive, default=0.001, help="integration step, seconds (0.001)")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("bench", help="the paper's simulation study (Fig. 6): both planners, tables and plots")
+    p.add_argument("objects", nargs="*", help="objects or folders of meshes (default: the Dex-Net objects)")
+    p.add_argument("--n", type=int, default=None, help="problems per object and tilt limit (default 100)")
+    p.add_argument("--tilts", default=None, help="tilt limits, degrees (default 10,20,...,80)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--sim-per-batch", type=int, default=1, help="plans per object, tilt and planner replayed")
+    p.add_argument(
+        "--quick", action="store_true", help="3 objects, 5 problems, tilts 20,40,60 (a smoke test)"
+    )
+    p.add_argument("--out-dir", default="results/bench")
+    p.add_argument("--units", choices=["mm", "cm", "m"], default=None, help="units of user mesh files")
+    p.add_argument(
+        "--no-normalize", action="store_true", help="keep the objects' own size (default 1 m cube)"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("objects", help="list the built-in objects")
     p.add_argument("collection", choices=["ycb", "dexnet"], nargs="?", default="ycb")

@@ -60,8 +60,13 @@ class PlannerSettings:
     robust : bool
         Check every condition on the contact point against Theorem 3's set; False
         plans on the simplified hull's lowest vertices only (for comparison).
-    com_margin, grasp_margin : float
-        Uncertainty of the centre of mass and of the grasp position, metres.
+    com_margin : float or None
+        Uncertainty of the centre of mass, metres; None: 1% of D. Condition (3) must
+        hold for every centre of mass within it, so gravity always gives a torque
+        that keeps the object on the table (with none, a grasp axis almost through
+        the centre of mass passes and the object swings in physics).
+    grasp_margin : float
+        Uncertainty of the grasp position, metres.
     table_clearance : float
         Gap the gripper boxes keep above the table, metres.
     lift_clearance : float or None
@@ -84,7 +89,7 @@ class PlannerSettings:
     workspace_min: tuple[float, float, float] | None = None
     workspace_max: tuple[float, float, float] | None = None
     robust: bool = True
-    com_margin: float = 0.0
+    com_margin: float | None = None
     grasp_margin: float = 0.0
     table_clearance: float = 0.0
     lift_clearance: float | None = None
@@ -138,6 +143,7 @@ class PlanningContext:
         self.workspace_min = np.array(s.workspace_min if s.workspace_min is not None else (-D, -D, 0.0))
         self.workspace_max = np.array(s.workspace_max if s.workspace_max is not None else (D, D, 2 * D))
         self.lift_clearance = s.lift_clearance if s.lift_clearance is not None else 0.02 * D
+        self.com_margin = s.com_margin if s.com_margin is not None else 0.01 * D
         self.slide_step = s.slide_step if s.slide_step is not None else 0.01 * D
         self._frames: dict = {}
         self._adhoc: list[GraspFrame] = []
@@ -281,7 +287,7 @@ class PlanningContext:
             friction=s.friction_table,
             hausdorff=float(self.model.hull.hausdorff),
             robust=s.robust,
-            com_margin=s.com_margin,
+            com_margin=self.com_margin,
             grasp_margin=s.grasp_margin,
             min_gravity_share=s.min_gravity_share,
             max_turn_deg=int(s.max_turn_deg),
@@ -755,6 +761,7 @@ def _build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments
             "workspace_min": ctx.workspace_min.tolist(),
             "workspace_max": ctx.workspace_max.tolist(),
             "robust": s.robust,
+            "com_margin": float(ctx.com_margin),
         },
         grasps=grasps,
         waypoints=tuple(waypoints) if status is PlanStatus.SOLVED else (),

@@ -1,0 +1,305 @@
+"""The paper's simulation study (Sec. V-A, Fig. 6), on any set of objects.
+
+For each object (normalised to a 1 m cube by default, as in the paper) and tilt limit,
+``n`` problems are sampled as in Sec. V-A and solved by both planners on the same
+problems. Every solved plan is checked (:func:`pivotplan.check.check_plan`) and a seeded
+sample of them is replayed in MuJoCo when the ``sim`` extra is installed.
+
+The work is split into batches, one per object and tilt limit. A batch depends only on
+its object, tilt limit and the study's seed (its random generator is seeded from all
+three), so the results are the same whatever the number of worker processes and the
+order in which batches run. This module does no file output; :mod:`pivotplan.studyreport`
+writes the CSV, the table and the plots.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+import zlib
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+
+from .errors import SettingsError
+
+__all__ = ["PAPER", "StudyRow", "StudySettings", "Summary", "run_batch", "summarize"]
+
+PLANNERS = ("pivoting", "pick_and_place")
+
+# The authors' Fig. 6 data (12 objects x 100 problems per tilt limit), from issue 5.
+PAPER = {
+    "tilts": (10, 20, 30, 40, 50, 60, 70, 80),
+    "problems": 1200,
+    "solved": {
+        "pivoting": (174, 337, 611, 671, 713, 725, 768, 749),
+        "pick_and_place": (2, 41, 173, 363, 500, 610, 695, 741),
+    },
+    "grasp_changes": {"pivoting": (1.2, 2.2), "pick_and_place": (1.5, 2.8)},
+    "rotation_rad": (3.0, 10.0),
+    "translation_m": (1.0, 2.6),
+    "mean_ms": 43.0,
+}
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """What the study runs.
+
+    Attributes
+    ----------
+    n : int
+        Problems per object and tilt limit (the paper: 100).
+    tilts : tuple of float
+        Tilt limits, degrees.
+    seed : int
+    sim_per_batch : int
+        Solved plans per object, tilt limit and planner replayed in MuJoCo (seeded
+        choice; 0 for none).
+    normalize : bool
+        Scale each object to a 1 m cube, as in the paper.
+    units : str or None
+        Units of user mesh files (collections know their own).
+    """
+
+    n: int = 100
+    tilts: tuple[float, ...] = (10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0)
+    seed: int = 0
+    sim_per_batch: int = 1
+    normalize: bool = True
+    units: str | None = None
+
+    def __post_init__(self):
+        if not (isinstance(self.n, int) and self.n >= 1):
+            raise SettingsError(
+                f"the number of problems per batch must be a whole number >= 1, got {self.n!r}"
+            )
+        if not self.tilts or any(not (0.0 <= float(t) <= 90.0) for t in self.tilts):
+            raise SettingsError(f"tilt limits must lie within 0 to 90 degrees, got {self.tilts!r}")
+        if self.sim_per_batch < 0:
+            raise SettingsError("sim_per_batch must be >= 0")
+
+
+@dataclass(frozen=True)
+class StudyRow:
+    """One problem solved by one planner (one CSV row).
+
+    ``rotation_rad`` and ``translation_m`` are the gripper's motion while it holds
+    the object (the paper's Fig. 6b, c); ``check_ok`` is None for unsolved problems;
+    ``sim_ok`` is None unless the plan was replayed.
+    """
+
+    object: str
+    tilt_limit_deg: float
+    problem: str
+    planner: str
+    status: str
+    failed_level: str
+    planning_ms: float
+    waypoints: int
+    grasp_changes: int
+    breaking_contacts: int
+    rotation_rad: float
+    translation_m: float
+    check_ok: bool | None
+    check_rules: str
+    sim_ok: bool | None
+    sim_final_error_deg: float | None
+
+    @classmethod
+    def columns(cls) -> list[str]:
+        return [f.name for f in fields(cls)]
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _batch_rng(seed: int, name: str, tilt: float) -> np.random.Generator:
+    return np.random.default_rng([seed, zlib.crc32(name.encode()), round(tilt * 1000)])
+
+
+def object_label(spec: str) -> str:
+    """Short name of an object argument: ``dexnet:mug`` -> ``mug``, a path -> its stem."""
+    from pathlib import Path
+
+    text = str(spec)
+    if text.startswith(("dexnet:", "ycb:")):
+        return text.split(":", 1)[1]
+    return Path(text).stem
+
+
+def _level(reason: str | None) -> str:
+    """The planner level named in an infeasibility reason, for the CSV."""
+    if not reason:
+        return ""
+    head = reason.split(":", 1)[0].strip().lower()
+    return head[:60]
+
+
+def run_batch(spec: str, tilt: float, settings: StudySettings) -> list[StudyRow]:
+    """Sample, plan, check (and replay) one object's problems at one tilt limit.
+
+    Parameters
+    ----------
+    spec : str
+        Object: a path, ``dexnet:<name>`` or ``ycb:<name>``.
+    tilt : float
+        Tilt limit, degrees.
+    settings : StudySettings
+
+    Returns
+    -------
+    list of StudyRow
+        Two rows per problem (one per planner), in problem order.
+    """
+    from .api import prepare
+    from .check import check_plan
+    from .planner import PlanningContext, plan
+    from .sampling import sample_problems
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = prepare(spec, normalize=settings.normalize, units=settings.units)
+    name = object_label(spec)
+    rng = _batch_rng(settings.seed, str(spec), tilt)
+    try:
+        problems = sample_problems(
+            model, settings.n, tilt_limit_deg=tilt, rng=rng, prefix=f"{name}-{tilt:g}-"
+        )
+    except ValueError:
+        return []  # no orientation admits a grasp at this tilt limit: nothing to plan
+    V, F = model.mesh.vertices, model.mesh.faces
+    rows: list[StudyRow] = []
+    solved_plans: dict[str, list] = {p: [] for p in PLANNERS}
+    for planner in PLANNERS:
+        ctx = PlanningContext(model)
+        for prob in problems:
+            t0 = time.perf_counter()
+            p = plan(model, prob, planner, context=ctx)
+            ms = (time.perf_counter() - t0) * 1000.0
+            st = p.stats or {}
+            ok, rules = None, ""
+            if p.solved:
+                report = check_plan(p, V, F)
+                ok, rules = report.ok, ";".join(sorted(report.by_rule()))
+                solved_plans[planner].append((len(rows), p))
+            rows.append(
+                StudyRow(
+                    object=name,
+                    tilt_limit_deg=float(tilt),
+                    problem=prob.id,
+                    planner=planner,
+                    status=p.status.value,
+                    failed_level="" if p.solved else _level(p.reason),
+                    planning_ms=round(ms, 3),
+                    waypoints=len(p.waypoints),
+                    grasp_changes=int(st.get("grasp_changes", 0)) if p.solved else 0,
+                    breaking_contacts=int(st.get("breaking_contacts", 0)) if p.solved else 0,
+                    rotation_rad=round(math.radians(float(st.get("gripper_rotation_deg", 0.0))), 6)
+                    if p.solved
+                    else 0.0,
+                    translation_m=round(float(st.get("gripper_translation", 0.0)), 6) if p.solved else 0.0,
+                    check_ok=ok,
+                    check_rules=rules,
+                    sim_ok=None,
+                    sim_final_error_deg=None,
+                )
+            )
+    if settings.sim_per_batch > 0:
+        try:
+            from .simulate import simulate_plan
+        except ImportError:
+            simulate_plan = None
+        if simulate_plan is not None:
+            pick = _batch_rng(settings.seed + 1, str(spec), tilt)
+            for planner in PLANNERS:
+                cands = solved_plans[planner]
+                if not cands:
+                    continue
+                chosen = pick.choice(len(cands), size=min(settings.sim_per_batch, len(cands)), replace=False)
+                for i in sorted(chosen):
+                    row_index, p = cands[i]
+                    r = simulate_plan(p, V, F)
+                    rows[row_index] = _replace(
+                        rows[row_index],
+                        sim_ok=r.success,
+                        sim_final_error_deg=round(r.final_orientation_error_deg, 4),
+                    )
+    return rows
+
+
+def _replace(row: StudyRow, **changes) -> StudyRow:
+    from dataclasses import replace
+
+    return replace(row, **changes)
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Metrics of one planner at one tilt limit (the paper's Fig. 6 quantities).
+
+    Means over solved problems for motions and regrasps; planning time over all.
+    """
+
+    planner: str
+    tilt_limit_deg: float
+    problems: int
+    solved: int
+    grasp_changes: float
+    breaking_contacts: float
+    rotation_rad: float
+    translation_m: float
+    mean_ms: float
+    median_ms: float
+    p95_ms: float
+    checked_ok: int
+    simulated: int
+    sim_ok: int
+    failed_levels: dict = field(default_factory=dict)
+
+    @property
+    def solved_share(self) -> float:
+        return self.solved / self.problems if self.problems else 0.0
+
+
+def summarize(rows: list[StudyRow]) -> list[Summary]:
+    """Per planner and tilt limit, in that order."""
+    out = []
+    tilts = sorted({r.tilt_limit_deg for r in rows})
+    for planner in PLANNERS:
+        for t in tilts:
+            sel = [r for r in rows if r.planner == planner and r.tilt_limit_deg == t]
+            if not sel:
+                continue
+            ok = [r for r in sel if r.status == "solved"]
+            ms = np.array([r.planning_ms for r in sel])
+            levels: dict[str, int] = {}
+            for r in sel:
+                if r.failed_level:
+                    levels[r.failed_level] = levels.get(r.failed_level, 0) + 1
+
+            def mean(attr, ok=ok):
+                return float(np.mean([getattr(r, attr) for r in ok])) if ok else float("nan")
+
+            sims = [r for r in ok if r.sim_ok is not None]
+            out.append(
+                Summary(
+                    planner=planner,
+                    tilt_limit_deg=t,
+                    problems=len(sel),
+                    solved=len(ok),
+                    grasp_changes=mean("grasp_changes"),
+                    breaking_contacts=mean("breaking_contacts"),
+                    rotation_rad=mean("rotation_rad"),
+                    translation_m=mean("translation_m"),
+                    mean_ms=float(ms.mean()),
+                    median_ms=float(np.median(ms)),
+                    p95_ms=float(np.percentile(ms, 95)),
+                    checked_ok=sum(1 for r in ok if r.check_ok),
+                    simulated=len(sims),
+                    sim_ok=sum(1 for r in sims if r.sim_ok),
+                    failed_levels=levels,
+                )
+            )
+    return out

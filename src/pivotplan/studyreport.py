@@ -1,0 +1,209 @@
+"""Files of a study run: per-problem CSV, a Markdown summary and Fig. 6-style plots.
+
+The plots need matplotlib (the ``viz`` extra); without it the CSV and the summary are
+still written.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+from .study import PAPER, PLANNERS, StudyRow, Summary
+
+__all__ = ["read_rows", "write_csv", "write_plots", "write_summary"]
+
+LABEL = {"pivoting": "pivoting", "pick_and_place": "pick-and-place"}
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
+    with os.fdopen(fd, "w", newline="") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def write_csv(rows: list[StudyRow], path: Path) -> Path:
+    """One row per problem and planner, columns as :class:`StudyRow`."""
+    import io
+
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=StudyRow.columns())
+    w.writeheader()
+    for r in rows:
+        d = r.as_dict()
+        w.writerow({k: "" if v is None else v for k, v in d.items()})
+    _atomic_write(Path(path), buf.getvalue())
+    return Path(path)
+
+
+def read_rows(path: Path) -> list[dict]:
+    """The CSV back as dicts of strings (for tests and notebooks)."""
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _fmt(x: float, digits: int = 2) -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
+
+
+def write_summary(summaries: list[Summary], path: Path, *, header: str = "") -> Path:
+    """A Markdown report: our figures beside the paper's, per tilt limit."""
+    by = {(s.planner, s.tilt_limit_deg): s for s in summaries}
+    tilts = sorted({s.tilt_limit_deg for s in summaries})
+    paper_solved = dict(zip(PAPER["tilts"], zip(*PAPER["solved"].values(), strict=True), strict=True))
+    lines = [header, ""] if header else []
+    lines += [
+        "## Problems solved",
+        "",
+        "| tilt limit | problems | pivoting | pick-and-place | paper: pivoting | paper: pick-and-place |",
+        "|---|---|---|---|---|---|",
+    ]
+    for t in tilts:
+        piv, pp = by.get(("pivoting", t)), by.get(("pick_and_place", t))
+        n = piv.problems if piv else (pp.problems if pp else 0)
+        ps = paper_solved.get(int(t))
+        paper = (
+            (
+                f"{ps[0]}/{PAPER['problems']} ({ps[0] / PAPER['problems']:.0%})",
+                f"{ps[1]} ({ps[1] / PAPER['problems']:.0%})",
+            )
+            if ps
+            else ("-", "-")
+        )
+        cells = [f"{s.solved} ({s.solved_share:.0%})" if s else "-" for s in (piv, pp)]
+        lines.append(f"| {t:g} | {n} | {cells[0]} | {cells[1]} | {paper[0]} | {paper[1]} |")
+    lines += [
+        "",
+        "## Motion and regrasps per solved problem (means; Fig. 6b-d)",
+        "",
+        "| tilt limit | planner | grasp changes | breaking contacts | gripper rotation (rad) | "
+        "gripper translation (m) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for t in tilts:
+        for planner in PLANNERS:
+            s = by.get((planner, t))
+            if s:
+                lines.append(
+                    f"| {t:g} | {LABEL[planner]} | {_fmt(s.grasp_changes)} | {_fmt(s.breaking_contacts)} | "
+                    f"{_fmt(s.rotation_rad)} | {_fmt(s.translation_m)} |"
+                )
+    lines += [
+        "",
+        "The paper: grasp changes {}-{} (pivoting) vs {}-{} (pick-and-place); rotation about ".format(
+            *PAPER["grasp_changes"]["pivoting"], *PAPER["grasp_changes"]["pick_and_place"]
+        )
+        + f"{PAPER['rotation_rad'][0]:g}-{PAPER['rotation_rad'][1]:g} rad; translation about "
+        f"{PAPER['translation_m'][0]:g}-{PAPER['translation_m'][1]:g} m.",
+        "",
+        "## Planning time and validity",
+        "",
+        "| tilt limit | planner | mean ms | median ms | p95 ms | solved plans passing check | "
+        "simulated | succeeded in simulation |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for t in tilts:
+        for planner in PLANNERS:
+            s = by.get((planner, t))
+            if s:
+                sim = f"{s.sim_ok}/{s.simulated}" if s.simulated else "-"
+                lines.append(
+                    f"| {t:g} | {LABEL[planner]} | {s.mean_ms:.1f} | {s.median_ms:.1f} | {s.p95_ms:.1f} | "
+                    f"{s.checked_ok}/{s.solved} | {s.simulated} | {sim} |"
+                )
+    lines += [
+        "",
+        f"The paper: {PAPER['mean_ms']:g} ms mean per problem (single-thread MATLAB, Xeon 3.1 GHz).",
+        "",
+    ]
+    levels: dict[str, int] = {}
+    for s in summaries:
+        if s.planner == "pivoting":
+            for k, v in s.failed_levels.items():
+                levels[k] = levels.get(k, 0) + v
+    if levels:
+        lines += ["## Why pivoting problems were not solved (all tilt limits)", ""]
+        lines += [f"- {v} x {k}" for k, v in sorted(levels.items(), key=lambda kv: -kv[1])]
+        lines.append("")
+    _atomic_write(Path(path), "\n".join(lines))
+    return Path(path)
+
+
+def write_plots(summaries: list[Summary], out_dir: Path) -> list[Path]:
+    """Fig. 6a-d as four PNG files; [] when matplotlib is not installed."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return []
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    style = {
+        "pivoting": dict(color="tab:orange", marker="o"),
+        "pick_and_place": dict(color="tab:blue", marker="s"),
+    }
+    panels = [
+        ("fig6a_solved.png", "problems solved (%)", lambda s: 100.0 * s.solved_share),
+        ("fig6b_rotation.png", "gripper rotation while grasped (rad)", lambda s: s.rotation_rad),
+        ("fig6c_translation.png", "gripper translation while grasped (m)", lambda s: s.translation_m),
+        (
+            "fig6d_breaking_contacts.png",
+            "breaking contacts per solved problem",
+            lambda s: s.breaking_contacts,
+        ),
+    ]
+    paths = []
+    for fname, ylabel, value in panels:
+        fig, ax = plt.subplots(figsize=(5.0, 3.6), dpi=120)
+        for planner in PLANNERS:
+            sel = sorted((s for s in summaries if s.planner == planner), key=lambda s: s.tilt_limit_deg)
+            if not sel:
+                continue
+            ax.plot(
+                [s.tilt_limit_deg for s in sel],
+                [value(s) for s in sel],
+                label=f"{LABEL[planner]} (pivotplan)",
+                **style[planner],
+            )
+            if fname.startswith("fig6a"):
+                ax.plot(
+                    PAPER["tilts"],
+                    [100.0 * v / PAPER["problems"] for v in PAPER["solved"][planner]],
+                    linestyle="--",
+                    color=style[planner]["color"],
+                    alpha=0.7,
+                    label=f"{LABEL[planner]} (paper)",
+                )
+            if fname.startswith("fig6d"):
+                ax.plot(
+                    [s.tilt_limit_deg for s in sel],
+                    [s.grasp_changes for s in sel],
+                    linestyle=":",
+                    color=style[planner]["color"],
+                    label=f"{LABEL[planner]}: grasp changes",
+                )
+        ax.set_xlabel("tilt limit (deg)")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = out_dir / fname
+        fig.savefig(path)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def write_json_summary(summaries: list[Summary], path: Path, meta: dict) -> Path:
+    """The summary as JSON (machine-readable twin of summary.md)."""
+    data = {"meta": meta, "summary": [s.__dict__ | {"solved_share": s.solved_share} for s in summaries]}
+    _atomic_write(Path(path), json.dumps(data, indent=1, default=float))
+    return Path(path)
