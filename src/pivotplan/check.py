@@ -86,6 +86,12 @@ def _angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
+def _step_angles(R: np.ndarray) -> np.ndarray:
+    """Angles (deg) between consecutive rotations ``R (n, 3, 3)``; element 0 is 0."""
+    c = (np.einsum("nij,nij->n", R[:-1], R[1:]) - 1.0) / 2.0
+    return np.r_[0.0, np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))]
+
+
 def _theorem1(Q_x: float, C_x: float, O_x: np.ndarray) -> float:
     """Smallest value of (Q_x - C_x)(Q_x - O_x) over the contacts (must be > 0)."""
     return float(np.min((Q_x - C_x) * (Q_x - O_x)))
@@ -176,6 +182,9 @@ def check_plan(
     Zw = V @ R_o[:, 2, :].T + np.array([t[2] for t in t_o])
     z_min = Zw.min(axis=0)
     box_queries: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
+    turn_o = _step_angles(R_o)
+    turn_g = _step_angles(R_g)
+    turn_rel = _step_angles(np.transpose(R_o, (0, 2, 1)) @ R_g)  # object-to-gripper
 
     # -- start and end match the problem
     prob = plan.problem or {}
@@ -230,7 +239,7 @@ def check_plan(
         held = w.mode in HELD_MODES
         # -- steps
         if k > 0:
-            a = _angle(R_o[k - 1], R_o[k])
+            a = turn_o[k]
             if a > step_deg + 1e-6:
                 bad(
                     k,
@@ -239,7 +248,7 @@ def check_plan(
                     f"object turns {a:.3f} deg from the previous waypoint (max {step_deg})",
                 )
             if held and wps[k - 1].mode in HELD_MODES:
-                a = _angle(R_g[k - 1], R_g[k])
+                a = turn_g[k]
                 if a > step_deg + 1e-6:
                     bad(k, "step", a, f"gripper turns {a:.3f} deg from the previous waypoint")
                 if w.grasp != wps[k - 1].grasp:
@@ -259,7 +268,7 @@ def check_plan(
             if w.grasp is not None:
                 bad(k, "format", 0, "a free waypoint must have grasp null")
             if k > 0:
-                d = np.linalg.norm(t_o[k] - t_o[k - 1]) + _angle(R_o[k], R_o[k - 1]) * diag / 57.3
+                d = np.linalg.norm(t_o[k] - t_o[k - 1]) + turn_o[k] * diag / 57.3
                 if d > tol * 10:
                     bad(k, "free-still", d, "the released object moves")
             # statically stable on the real mesh: COM over the support polygon
@@ -319,15 +328,13 @@ def check_plan(
         # -- mode rules between consecutive held waypoints of one grasp
         prev_same = k > 0 and wps[k - 1].mode in HELD_MODES and wps[k - 1].grasp == w.grasp
         if prev_same:
-            turn = _angle(R_g[k - 1], R_g[k])
+            turn = turn_g[k]
             rot_sum += turn
             # The paper leaves out the straight lifts and descents of pick-and-place.
             if not (w.mode == "carry" and turn < 1e-4):  # degrees: a straight lift
                 trans_sum += float(np.linalg.norm(w.gripper_pos - wps[k - 1].gripper_pos))
         if w.mode in ("roll", "carry") and prev_same:
-            rel0 = R_o[k - 1].T @ R_g[k - 1]
-            rel1 = R_o[k].T @ R_g[k]
-            a = _angle(rel0, rel1)
+            a = turn_rel[k]
             if a > 1e-3:
                 bad(
                     k,

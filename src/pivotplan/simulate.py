@@ -627,13 +627,15 @@ def simulate_plan(
             rp.k = k
             held = a.mode in HELD_MODES and b.mode in HELD_MODES and a.grasp == b.grasp
             mode, gid = (b.mode, b.grasp) if held else ("free", None)
-            if (mode, gid) != (rp.mode, rp.grasp):
+            change = (mode, gid) != (rp.mode, rp.grasp)
+            if change:
                 rp.hold(s.pause_s)
                 rp.apply(mode, gid, k)
-                rp.hold(s.pause_s)
             tilt = math.degrees(math.acos(np.clip(-matrix_from_quaternion(b.gripper_quat_wxyz)[2, 2], -1, 1)))
             limit = float(plan.settings["tilt_limit_deg"])
             rp.caption = f"waypoint {k}/{len(wps) - 1}  {mode}  tilt {tilt:.0f}/{limit:.0f} deg"
+            if change:
+                rp.hold(s.pause_s)
             rp.move(a, b, _duration(a, b, s, sc.size))
             results.append(rp.measure(k, mode))
             if results[-1].orientation_error_deg > 3.0 * max(s.topple_deg, 1.0):
