@@ -68,3 +68,14 @@ def test_check_quaternion_refuses_bad_input():
     with pytest.raises(ValueError, match="zero norm"):
         check_quaternion([0, 0, 0, 0])
     assert np.allclose(check_quaternion([2, 0, 0, 0]), [1, 0, 0, 0])
+
+
+def test_slerp_halves_the_angle_and_takes_the_short_way():
+    from pivotplan.rotations import quaternion_angle, quaternion_slerp
+
+    a = np.array([1.0, 0.0, 0.0, 0.0])
+    b = np.array([np.cos(0.6), 0.0, np.sin(0.6), 0.0])  # 1.2 rad about y
+    q = quaternion_slerp(a, b, np.array([0.0, 0.25, 0.5, 1.0]))
+    assert np.allclose(quaternion_angle(q, a), [0.0, 0.3, 0.6, 1.2])
+    # -b is the same rotation: the path must not go the long way round.
+    assert np.isclose(quaternion_angle(quaternion_slerp(a, -b, 0.5), a), 0.6)

@@ -831,10 +831,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="one JSON line per plan")
     p.add_argument("--summary-only", action="store_true", help="with --json: leave out the per-waypoint list")
     p.add_argument(
-        "--rotation-speed-deg", type=_positive, default=45.0, help="gripper/object rotation speed (45 deg/s)"
+        "--rotation-speed-deg", type=_positive, default=20.0, help="gripper/object rotation speed (20 deg/s)"
     )
     p.add_argument(
-        "--translation-speed", type=_positive, default=0.25, help="translation speed, object sizes/s (0.25)"
+        "--translation-speed", type=_positive, default=0.1, help="translation speed, object sizes/s (0.1)"
     )
     p.add_argument("--timestep", type=_positive, default=0.001, help="integration step, seconds (0.001)")
     p.set_defaults(func=cmd_simulate)

@@ -33,7 +33,7 @@ from .regrasp import RegraspGraph, build_regrasp_graph
 __all__ = ["MODEL_VERSION", "ModelSettings", "ObjectModel", "Progress", "build_model"]
 
 #: Bumped whenever the pipeline's results change; part of every cache key.
-MODEL_VERSION = 2
+MODEL_VERSION = 3
 
 #: ``progress(stage, done, total)`` is called as the pipeline advances.
 Progress = Callable[[str, int, int], None]
@@ -58,6 +58,11 @@ class ModelSettings:
     placement_margin : float
         Extra margin, metres, beyond the Hausdorff distance, that the centre of mass
         must keep from the edges of a support polygon.
+    min_tipping_deg : float
+        Smallest tipping angle of a placement, degrees (5). A placement that a tilt
+        of a few degrees upsets (a vase on its side, resting on one narrow facet of
+        a round hull) holds in statics but not after a real release: in physics
+        the object rolls away.
     table_clearance : float
         Gap, metres, that gripper boxes keep above the table in placements.
     n_angles : int
@@ -72,6 +77,7 @@ class ModelSettings:
     grasps: GraspSettings = field(default_factory=GraspSettings)
     gripper: Gripper | None = None
     placement_margin: float = 0.0
+    min_tipping_deg: float = 5.0
     table_clearance: float = 0.0
     n_angles: int = 360
     seed: int = 0
@@ -83,6 +89,8 @@ class ModelSettings:
             raise SettingsError("hausdorff_fraction must be in [0, 1)")
         if self.n_angles < 4:
             raise SettingsError("n_angles must be at least 4")
+        if not 0 <= self.min_tipping_deg < 90:
+            raise SettingsError(f"min_tipping_deg must be within 0 to 90, got {self.min_tipping_deg}")
         if self.placement_margin < 0 or self.table_clearance < 0:
             raise SettingsError("placement_margin and table_clearance must be >= 0")
 
@@ -281,6 +289,15 @@ def build_model(
             f"({(hull.hausdorff + settings.placement_margin) * 1000:.3g} mm); lower --hausdorff "
             "or the placement margin, or check the centre of mass"
         )
+    robust = tuple(p for p in placements if np.degrees(p.tipping_angle) >= settings.min_tipping_deg)
+    if not robust:
+        best = max(np.degrees(p.tipping_angle) for p in placements)
+        raise ModelError(
+            f"the object has no placement it rests in firmly: the largest tipping angle is {best:.1f} deg, "
+            f"under the minimum of {settings.min_tipping_deg:g} deg (a round object rolls away when "
+            "released); lower the minimum (ModelSettings.min_tipping_deg) if the table holds it"
+        )
+    placements = robust
 
     t = step("grasps")
     tm = mesh.trimesh()

@@ -11,7 +11,6 @@ rotation ``R(q_a) @ R(q_b)`` (first ``q_b``, then ``q_a``).
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 __all__ = [
     "check_quaternion",
@@ -81,7 +80,19 @@ def matrix_from_quaternion(q_wxyz: np.ndarray) -> np.ndarray:
     (3, 3) or (n, 3, 3) float
     """
     q = np.asarray(q_wxyz, dtype=float)
-    return Rotation.from_quat(q[..., [1, 2, 3, 0]]).as_matrix()
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    R = np.stack(
+        [
+            np.stack([1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)], axis=-1),
+            np.stack([2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)], axis=-1),
+            np.stack([2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)], axis=-1),
+        ],
+        axis=-2,
+    )
+    return R
 
 
 def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:
@@ -175,32 +186,33 @@ def quaternion_angle(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
     return 2.0 * np.arccos(np.clip(d, -1.0, 1.0))
 
 
-def quaternion_slerp(q_a: np.ndarray, q_b: np.ndarray, s: float) -> np.ndarray:
+def quaternion_slerp(q_a: np.ndarray, q_b: np.ndarray, s) -> np.ndarray:
     """Spherical interpolation from ``q_a`` (s = 0) to ``q_b`` (s = 1), shortest way.
 
     Parameters
     ----------
     q_a, q_b : (4,) float
         Unit ``[w, x, y, z]`` quaternions.
-    s : float
-        Interpolation parameter in [0, 1].
+    s : float or (n,) float
+        Interpolation parameters in [0, 1].
 
     Returns
     -------
-    (4,) float
-        Unit quaternion.
+    (4,) or (n, 4) float
+        Unit quaternions.
     """
     a = np.asarray(q_a, dtype=float)
     b = np.asarray(q_b, dtype=float)
-    d = float(a @ b)
-    if d < 0.0:
-        b, d = -b, -d
-    if d > 0.9995:  # nearly equal: linear interpolation is exact to rounding
-        q = a + s * (b - a)
-        return q / np.linalg.norm(q)
-    theta = np.arccos(min(d, 1.0))
-    q = (np.sin((1.0 - s) * theta) * a + np.sin(s * theta) * b) / np.sin(theta)
-    return q / np.linalg.norm(q)
+    u = np.asarray(s, dtype=float)
+    if a @ b < 0.0:
+        b = -b
+    theta = float(np.arccos(np.clip(a @ b, -1.0, 1.0)))
+    uu = u[..., None]
+    if theta < 1e-6:  # nearly equal: linear interpolation is exact to rounding
+        q = a + uu * (b - a)
+    else:
+        q = (np.sin((1.0 - uu) * theta) * a + np.sin(uu * theta) * b) / np.sin(theta)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
 def matrix_from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:

@@ -80,9 +80,11 @@ class SimSettings:
     timestep : float
         Integration step, seconds.
     rotation_speed_deg : float
-        Largest rotation speed of gripper and object between waypoints, deg/s.
+        Largest rotation speed of gripper and object between waypoints, deg/s. The
+        planner's mechanics are quasi-static: near the stability margin gravity
+        turns the object slowly, and at 45 deg/s a few plans outrun it.
     translation_speed : float
-        Largest gripper speed between waypoints, sizes per second.
+        Largest gripper and object speed between waypoints, sizes per second.
     pause_s : float
         Hold time at every grasp, release and mode change, seconds.
     settle_s : float
@@ -108,8 +110,8 @@ class SimSettings:
     """
 
     timestep: float = 0.001
-    rotation_speed_deg: float = 45.0
-    translation_speed: float = 0.25
+    rotation_speed_deg: float = 20.0
+    translation_speed: float = 0.1
     pause_s: float = 0.15
     settle_s: float = 0.3
     press_weight: float = 0.5
@@ -512,13 +514,17 @@ class _Replay:
                 self.next_frame += self.frame_dt
 
     def move(self, a, b, duration: float) -> None:
+        """Drive the wrist from waypoint ``a`` to ``b`` at constant speed, one step at a time."""
         n = max(1, math.ceil(duration / self.s.timestep))
-        for i in range(1, n + 1):
-            u = i / n
-            self.set_wrist(
-                (1.0 - u) * a.gripper_pos + u * b.gripper_pos,
-                quaternion_slerp(a.gripper_quat_wxyz, b.gripper_quat_wxyz, u),
-            )
+        u = np.arange(1, n + 1) / n
+        pos = (1.0 - u)[:, None] * a.gripper_pos + u[:, None] * b.gripper_pos
+        quat = quaternion_slerp(a.gripper_quat_wxyz, b.gripper_quat_wxyz, u)
+        up = matrix_from_quaternion(quat)[:, 2, :]  # world z in the wrist frame
+        d, m, jnt = self.d, self.m, self.sc.press_jnt
+        for i in range(n):
+            d.mocap_pos[0] = pos[i]
+            d.mocap_quat[0] = quat[i]
+            m.jnt_axis[jnt] = up[i]
             self.step(1)
 
     def hold(self, seconds: float) -> None:
