@@ -12,6 +12,7 @@ roll or carry waypoint keeps the relative pose of the held waypoint before it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -84,6 +85,10 @@ class CheckReport:
 def _angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
     c = (np.trace(Ra.T @ Rb) - 1.0) / 2.0
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+def _acos_deg(c: float) -> float:
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
 
 def _step_angles(R: np.ndarray) -> np.ndarray:
@@ -268,7 +273,7 @@ def check_plan(
             if w.grasp is not None:
                 bad(k, "format", 0, "a free waypoint must have grasp null")
             if k > 0:
-                d = np.linalg.norm(t_o[k] - t_o[k - 1]) + turn_o[k] * diag / 57.3
+                d = math.hypot(*(t_o[k] - t_o[k - 1])) + turn_o[k] * diag / 57.3
                 if d > tol * 10:
                     bad(k, "free-still", d, "the released object moves")
             # statically stable on the real mesh: COM over the support polygon
@@ -290,19 +295,19 @@ def check_plan(
             continue
         # -- the gripper sits on the grasp
         mid = R_o[k] @ ((g.p1 + g.p2) / 2.0) + t_o[k]
-        e = float(np.linalg.norm(mid - w.gripper_pos))
+        e = math.hypot(*(mid - w.gripper_pos))
         if e > tol * 10:
             bad(k, "on-grasp", e, f"gripper origin is {e:.3g} m off the contacts' midpoint")
         axis = R_o[k] @ unit(g.p2 - g.p1)
-        a = float(np.degrees(np.arccos(np.clip(axis @ R_g[k][:, 0], -1, 1))))
+        a = _acos_deg(float(axis @ R_g[k][:, 0]))
         if a > 1e-3:
             bad(k, "on-grasp", a, f"gripper x axis is {a:.3g} deg off the grasp axis")
         # -- tilt and workspace
-        tilt = float(np.degrees(np.arccos(np.clip(-R_g[k][2, 2], -1, 1))))
+        tilt = _acos_deg(-float(R_g[k][2, 2]))
         if tilt > tilt_limit + 1e-6:
             bad(k, "tilt", tilt - tilt_limit, f"tilt {tilt:.2f} deg over the limit {tilt_limit:g}")
         p = w.gripper_pos
-        over = float(np.max(np.r_[ws_min - p, p - ws_max]))
+        over = max(float((ws_min - p).max()), float((p - ws_max).max()))
         if over > 1e-9:
             bad(
                 k,
@@ -332,7 +337,7 @@ def check_plan(
             rot_sum += turn
             # The paper leaves out the straight lifts and descents of pick-and-place.
             if not (w.mode == "carry" and turn < 1e-4):  # degrees: a straight lift
-                trans_sum += float(np.linalg.norm(w.gripper_pos - wps[k - 1].gripper_pos))
+                trans_sum += math.hypot(*(w.gripper_pos - wps[k - 1].gripper_pos))
         if w.mode in ("roll", "carry") and prev_same:
             a = turn_rel[k]
             if a > 1e-3:
@@ -350,14 +355,14 @@ def check_plan(
             if wps[k - 1].mode != "pivot":
                 run_axis = R_o[k - 1] @ unit(g.p2 - g.p1)
             for ref in (R_o[k - 1] @ unit(g.p2 - g.p1), run_axis):
-                a = float(np.degrees(np.arccos(np.clip(ref @ axis, -1, 1))))
+                a = _acos_deg(float(ref @ axis))
                 if a > 1e-3:
                     bad(k, "pivot-axis", a, f"the grasp axis turns {a:.3g} deg during a pivot run")
                     break
         if w.mode == "pivot":
             # Theorem 1 on the real contact(s), in the plane perpendicular to the axis.
-            xp = np.cross(axis, [0.0, 0.0, 1.0])
-            s = float(np.linalg.norm(xp))
+            xp = np.array([axis[1], -axis[0], 0.0])  # axis x Z
+            s = math.hypot(axis[0], axis[1])
             if s < 1e-9:
                 bad(k, "pivot-stable", 0, "pivoting about a vertical axis")
                 continue
@@ -456,5 +461,12 @@ def _collider(V: np.ndarray, faces: np.ndarray) -> ObjectCollider:
     if key not in _COLLIDERS:
         if len(_COLLIDERS) >= 4:
             _COLLIDERS.pop(next(iter(_COLLIDERS)))
-        _COLLIDERS[key] = ObjectCollider(V, faces)
+        # A 26-sided bounding polytope settles the boxes far from the object without FCL:
+        # far cheaper than the hull's hundreds of facets, and FCL decides the rest.
+        d = np.array(
+            [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)]
+        )
+        d = d / np.linalg.norm(d, axis=1, keepdims=True)
+        planes = np.column_stack([d, -(V @ d.T).max(axis=0)])
+        _COLLIDERS[key] = ObjectCollider(V, faces, planes=planes)
     return _COLLIDERS[key]

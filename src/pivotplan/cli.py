@@ -727,6 +727,9 @@ def cmd_bench(args) -> int:
             rows += run_batch(spec, t, settings)
             bar.update()
     else:
+        # One thread per worker process: the work is split by processes already.
+        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+            os.environ.setdefault(var, "1")
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
             futures = [pool.submit(run_batch, spec, t, settings) for spec, t in jobs]

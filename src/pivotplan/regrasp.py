@@ -129,15 +129,20 @@ def gripper_table_clearance(
         Metres; negative where a box goes into the table.
     """
     up = R_obj2world[2]
-    out = np.empty((len(grasps), len(angles)))
-    for g in range(len(grasps)):
-        R = grasps.grp2obj_rotations(g, angles)  # (a, 3, 3) grp -> obj
-        u = np.einsum("aij,i->aj", R, up)  # world up in the gripper frame
-        c, h = gripper.box_arrays(float(grasps.width[g]))  # (b, 3)
-        base = height + grasps.center[g] @ up
-        lowest = u @ c.T - np.abs(u) @ h.T  # (a, b): lowest corner of each box
-        out[g] = base + lowest.min(axis=1)
-    return out
+    # World up in the gripper frame of every grasp and angle, (g, a, 3): the gripper
+    # axes are x = axis, z = cos(t) ref + sin(t) (axis x ref), y = z x x.
+    x, r = np.asarray(grasps.axis), np.asarray(grasps.reference)
+    s = np.cross(x, r)
+    c_t, s_t = np.cos(angles)[None], np.sin(angles)[None]
+    u_x = np.broadcast_to((x @ up)[:, None], (len(x), len(angles)))
+    u_y = c_t * (np.cross(r, x) @ up)[:, None] + s_t * (np.cross(s, x) @ up)[:, None]
+    u_z = c_t * (r @ up)[:, None] + s_t * (s @ up)[:, None]
+    u = np.stack([u_x, u_y, u_z], axis=-1)
+    boxes = [gripper.box_arrays(float(w)) for w in grasps.width]
+    c = np.array([b[0] for b in boxes])  # (g, b, 3)
+    h = np.array([b[1] for b in boxes])
+    lowest = u @ c.transpose(0, 2, 1) - np.abs(u) @ h.transpose(0, 2, 1)  # (g, a, b)
+    return height + (np.asarray(grasps.center) @ up)[:, None] + lowest.min(axis=2)
 
 
 def build_regrasp_graph(
