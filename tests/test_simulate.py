@@ -186,3 +186,21 @@ def test_core_never_imports_mujoco():
         "assert 'mujoco' not in sys.modules, 'mujoco imported by the core'"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_render_writes_an_animation_of_the_plan(mug, tmp_path):
+    from PIL import Image
+
+    from pivotplan.cli import main
+
+    _, plans = mug
+    short = dataclasses.replace(plans[0], waypoints=plans[0].waypoints[:20])
+    f = short.save(tmp_path / "short.json")
+    out = tmp_path / "short.gif"
+    assert main(["render", str(f), "--out", str(out), "--size", "320x240", "--fps", "10"]) == 0
+    with Image.open(out) as im:
+        assert im.size == (320, 240) and im.n_frames >= 3
+        frame = np.asarray(im.convert("RGB")).astype(float)
+    assert frame.std() > 10
+    assert main(["render", str(f), "--out", str(tmp_path / "x.avi")]) == 2
+    assert main(["render", str(f), "--out", str(out), "--size", "big"]) == 2

@@ -659,6 +659,35 @@ def cmd_simulate(args) -> int:
     return worst
 
 
+def cmd_render(args) -> int:
+    from .planfile import Plan, load_plan_mesh
+
+    if Path(args.out).suffix.lower() not in (".mp4", ".gif"):
+        print(f"error: --out {args.out}: the file must end in .mp4 or .gif", file=sys.stderr)
+        return EXIT_INPUT
+    try:
+        from . import simulate  # noqa: F401  (sets MUJOCO_GL=egl, then loads MuJoCo)
+        from .render import render_plan
+    except ImportError as exc:
+        print(
+            f"error: rendering needs MuJoCo ({exc}); install the extra: pip install 'pivotplan[sim]'",
+            file=sys.stderr,
+        )
+        return EXIT_INPUT
+    plan = Plan.load(args.plan)
+    V, F = load_plan_mesh(plan)
+    w, _, h = args.size.partition("x")
+    try:
+        size = (int(w), int(h))
+    except ValueError:
+        print(f"error: --size {args.size}: give WIDTHxHEIGHT in pixels, e.g. 640x480", file=sys.stderr)
+        return EXIT_INPUT
+    t0 = time.perf_counter()
+    path = render_plan(plan, V, F, args.out, fps=args.fps, size=size)
+    print(f"{path}: {len(plan.waypoints)} waypoints rendered in {time.perf_counter() - t0:.1f} s")
+    return EXIT_OK
+
+
 QUICK_OBJECTS = ("dexnet:mug", "dexnet:bar_clamp", "dexnet:part1")
 
 
@@ -841,6 +870,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--timestep", type=_positive, default=0.001, help="integration step, seconds (0.001)")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("render", help="an offscreen animation (.mp4 or .gif) of a plan as written")
+    p.add_argument("plan", help="a plan file")
+    p.add_argument("--out", required=True, help="output .mp4 or .gif")
+    p.add_argument("--fps", type=_positive, default=20.0)
+    p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels")
+    p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("bench", help="the paper's simulation study (Fig. 6): both planners, tables and plots")
     p.add_argument("objects", nargs="*", help="objects or folders of meshes (default: the Dex-Net objects)")

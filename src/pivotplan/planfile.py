@@ -149,6 +149,7 @@ class Plan:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
         with os.fdopen(fd, "w") as f:
             json.dump(self.to_dict(), f, indent=1)
+        os.chmod(tmp, 0o644)  # mkstemp makes the file private; a plan is shared data
         os.replace(tmp, path)
         return path
 

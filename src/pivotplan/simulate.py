@@ -303,6 +303,7 @@ class _Scene:
     eq_lock: int
     box_geoms: list
     pad_geoms: list
+    axis_geom: int
     hull_vertices: np.ndarray
     mass: float
     mass_source: str
@@ -375,7 +376,13 @@ def _build_scene(plan: Plan, V: np.ndarray, F: np.ndarray, s: SimSettings) -> _S
         {boxes}
         <geom name="pad1" type="sphere" size="{pad_r:.6g}" contype="0" conaffinity="0" rgba="0.1 0.1 0.1 1"/>
         <geom name="pad2" type="sphere" size="{pad_r:.6g}" contype="0" conaffinity="0" rgba="0.1 0.1 0.1 1"/>
+        <geom name="axis" type="capsule" size="{0.3 * pad_r:.6g} {pad_r:.6g}" quat="0.70710678 0 0.70710678 0"
+              contype="0" conaffinity="0" rgba="0.9 0.1 0.1 1"/>
       </body>
+    </body>
+    <body name="marker" mocap="true" pos="0 0 {-10 * extent:.6g}">
+      <geom name="contact_marker" type="sphere" size="{1.5 * pad_r:.6g}" contype="0" conaffinity="0"
+            rgba="0.85 0.1 0.1 1"/>
     </body>
   </worldbody>
   <equality>
@@ -414,6 +421,7 @@ def _build_scene(plan: Plan, V: np.ndarray, F: np.ndarray, s: SimSettings) -> _S
         eq_lock=mid(mujoco.mjtObj.mjOBJ_EQUALITY, "lock"),
         box_geoms=[mid(mujoco.mjtObj.mjOBJ_GEOM, f"box{i}") for i in range(n_boxes)],
         pad_geoms=[mid(mujoco.mjtObj.mjOBJ_GEOM, "pad1"), mid(mujoco.mjtObj.mjOBJ_GEOM, "pad2")],
+        axis_geom=mid(mujoco.mjtObj.mjOBJ_GEOM, "axis"),
         hull_vertices=hull_v,
         mass=mass,
         mass_source=source,
@@ -464,6 +472,8 @@ class _Replay:
                     m.geom_size[geom] = 1e-6
             m.geom_pos[self.sc.pad_geoms[0]] = [-half, 0.0, 0.0]
             m.geom_pos[self.sc.pad_geoms[1]] = [half, 0.0, 0.0]
+            m.geom_size[self.sc.axis_geom, 1] = max(half, 1e-6)  # the grasp axis, contact to contact
+            m.geom_rbound[self.sc.axis_geom] = half + m.geom_size[self.sc.axis_geom, 0]
         for geom in self.sc.box_geoms:
             m.geom_rgba[geom] = MODE_RGBA[mode]
 
@@ -714,10 +724,8 @@ def _verdict(plan, sc, s, results, sim_time, wall, lost) -> SimReport:
     )
 
 
-def _frame_sink(plan: Plan, sc: _Scene, renderer, writer):
-    """A callback that renders the scene with a caption into ``writer``."""
-    from .video import draw_caption
-
+def _frame_camera(plan: Plan, sc: _Scene) -> mujoco.MjvCamera:
+    """A fixed camera that sees every object position of the plan."""
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     pos = np.array([w.object_pos for w in plan.waypoints])
@@ -725,12 +733,22 @@ def _frame_sink(plan: Plan, sc: _Scene, renderer, writer):
     cam.distance = 1.8 * max(sc.size, float(np.ptp(pos, axis=0).max()) + 0.5 * sc.size)
     cam.azimuth = 135.0
     cam.elevation = -25.0
-    opt = mujoco.MjvOption()
+    return cam
+
+
+def _frame_sink(plan: Plan, sc: _Scene, renderer, writer):
+    """A callback that renders the scene with a caption into ``writer``."""
+    from .video import draw_caption
+
+    cam = _frame_camera(plan, sc)
 
     def sink(rp: _Replay, caption: str) -> None:
-        renderer.update_scene(rp.d, camera=cam, scene_option=opt)
+        po, Ro = rp.object_pose()
+        low = sc.hull_vertices @ Ro.T + po
+        rp.d.mocap_pos[1] = low[np.argmin(low[:, 2])]  # the contact marker
+        mujoco.mj_kinematics(rp.m, rp.d)
+        renderer.update_scene(rp.d, camera=cam)
         rgb = renderer.render()
-        _, Ro = rp.object_pose()
         w = plan.waypoints[rp.k]
         err = math.degrees(float(quaternion_angle(quaternion_from_matrix(Ro), w.object_quat_wxyz)))
         writer.append(

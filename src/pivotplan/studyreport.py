@@ -25,6 +25,7 @@ def _atomic_write(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
     with os.fdopen(fd, "w", newline="") as f:
         f.write(text)
+    os.chmod(tmp, 0o644)  # mkstemp makes the file private; a plan is shared data
     os.replace(tmp, path)
 
 
