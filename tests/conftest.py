@@ -72,3 +72,39 @@ def write_mesh(tmp_path):
         return path
 
     return write
+
+
+def box_pivot_plan(grasp_x_obj: float, grasp_z_obj: float, n: int = 40):
+    """A 0.4 x 0.1 x 0.2 m box tilted 30 deg about y, resting on an edge, held still
+    by a pivot grasp along y through the object point (x, 0, z)."""
+    import trimesh
+
+    from pivotplan.planfile import PlanGrasp, PlanStatus, Waypoint
+    from pivotplan.rotations import matrix_from_axis_angle, quaternion_from_matrix
+
+    box = trimesh.creation.box(extents=[0.4, 0.1, 0.2])
+    R = matrix_from_axis_angle(np.array([0.0, 1.0, 0.0]), np.radians(30.0))
+    pos = np.array([0.0, 0.0, -(box.vertices @ R.T)[:, 2].min()])
+    q_obj = quaternion_from_matrix(R)
+    p1, p2 = np.array([grasp_x_obj, -0.05, grasp_z_obj]), np.array([grasp_x_obj, 0.05, grasp_z_obj])
+    R_g = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # x = world y, palm down
+    w = Waypoint("pivot", "0", pos, q_obj, R @ ((p1 + p2) / 2) + pos, quaternion_from_matrix(R_g))
+    settings = {
+        "tilt_limit_deg": 40.0,
+        "friction_table": 0.5,
+        "workspace_min": [-1, -1, 0],
+        "workspace_max": [1, 1, 1],
+    }
+    from pivotplan.planfile import Plan
+
+    p = Plan(
+        "pivoting",
+        PlanStatus.SOLVED,
+        None,
+        {},
+        {"mesh": "box", "com": [0.0, 0.0, 0.0], "mesh_to_object": np.eye(4).tolist(), "hull_hausdorff": 0.0},
+        settings,
+        {"0": PlanGrasp(p1, p2, ())},
+        (w,) * n,
+    )
+    return p, box, R, pos

@@ -688,6 +688,32 @@ def cmd_render(args) -> int:
     return EXIT_OK
 
 
+def cmd_diagram(args) -> int:
+    from .planfile import Plan, load_plan_mesh
+
+    if Path(args.out).suffix.lower() != ".png":
+        print(f"error: --out {args.out}: the diagram is a .png file", file=sys.stderr)
+        return EXIT_INPUT
+    try:
+        import matplotlib  # noqa: F401
+
+        from .diagram import write_pivot_diagram
+    except ImportError as exc:
+        print(f"error: diagrams need matplotlib ({exc}); pip install 'pivotplan[viz]'", file=sys.stderr)
+        return EXIT_INPUT
+    plan = Plan.load(args.plan)
+    if not plan.solved:
+        print(f"error: {args.plan} is {plan.status.value}: nothing to draw", file=sys.stderr)
+        return EXIT_INPUT
+    k = args.waypoint
+    if k is None:
+        k = next((i for i, w in enumerate(plan.waypoints) if w.mode == "pivot"), 0)
+    V, _ = load_plan_mesh(plan)
+    out = write_pivot_diagram(plan, V, k, args.out)
+    print(f"{out}: the pivoting plane at waypoint {k} ({plan.waypoints[k].mode})")
+    return EXIT_OK
+
+
 QUICK_OBJECTS = ("dexnet:mug", "dexnet:bar_clamp", "dexnet:part1")
 
 
@@ -877,6 +903,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=_positive, default=20.0)
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels")
     p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("diagram", help="the pivoting plane at a waypoint (the paper's Fig. 3) as a PNG")
+    p.add_argument("plan", help="a plan file")
+    p.add_argument("--out", required=True, help="output .png")
+    p.add_argument("--waypoint", type=int, default=None, help="waypoint index (default: the first pivot)")
+    p.set_defaults(func=cmd_diagram)
 
     p = sub.add_parser("bench", help="the paper's simulation study (Fig. 6): both planners, tables and plots")
     p.add_argument("objects", nargs="*", help="objects or folders of meshes (default: the Dex-Net objects)")

@@ -1,0 +1,155 @@
+"""Fig. 3-style pictures of the pivoting plane at a waypoint of a plan (``viz`` extra).
+
+The plane is perpendicular to the grasp axis. Its x axis is horizontal and its y axis
+points up (``mechanics.pivot_plane``); the picture shows, projected into it, the object's
+silhouette, the real contact point(s) O with the table, the centre of mass C, the grasp
+point Q, the friction cone at O, and whether condition (3) holds (stable) and in which
+directions friction lets the contact slide (Theorem 2 in 3D).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .mechanics import pivot_plane
+from .planfile import HELD_MODES, Plan, PlanError
+from .rotations import matrix_from_quaternion, unit
+
+__all__ = ["PivotPicture", "pivot_picture", "write_pivot_diagram"]
+
+
+@dataclass(frozen=True, eq=False)
+class PivotPicture:
+    """The quantities of Fig. 3 at one waypoint, in pivot-plane coordinates (metres).
+
+    Attributes
+    ----------
+    silhouette : (k, 2) float
+        Object vertices projected into the plane.
+    contacts : (c, 2) float
+        Real contact points O (the lowest vertices).
+    com, grasp : (2,) float
+        Centre of mass C and grasp point Q.
+    stable : bool
+        Condition (3): Q not between O and C in x, for every contact.
+    slide_plus, slide_minus : bool
+        Whether friction lets the contact slide along the plane's +x / -x.
+    gravity_share : float
+        ``|axis x Z|``.
+    friction : float
+    """
+
+    silhouette: np.ndarray
+    contacts: np.ndarray
+    com: np.ndarray
+    grasp: np.ndarray
+    stable: bool
+    slide_plus: bool
+    slide_minus: bool
+    gravity_share: float
+    friction: float
+
+
+def pivot_picture(plan: Plan, vertices_obj: np.ndarray, k: int) -> PivotPicture:
+    """The pivoting plane of waypoint ``k`` (a held waypoint).
+
+    Raises
+    ------
+    PlanError
+        If the waypoint does not exist or is not held.
+    """
+    if not 0 <= k < len(plan.waypoints):
+        raise PlanError(f"waypoint {k} is not in the plan (it has {len(plan.waypoints)})")
+    w = plan.waypoints[k]
+    if w.mode not in HELD_MODES:
+        raise PlanError(f"waypoint {k} is {w.mode}: no grasp, no pivoting plane")
+    g = plan.grasps[w.grasp]
+    R = matrix_from_quaternion(w.object_quat_wxyz)
+    X = np.asarray(vertices_obj, dtype=float) @ R.T + w.object_pos
+    axis = unit(R @ (np.asarray(g.p2) - np.asarray(g.p1)))
+    plane = pivot_plane(axis)
+    Qw = R @ ((np.asarray(g.p1) + np.asarray(g.p2)) / 2.0) + w.object_pos
+    Cw = R @ np.asarray(plan.object["com"], dtype=float) + w.object_pos
+    diag = float(np.linalg.norm(np.ptp(X, axis=0)))
+    Ow = X[X[:, 2] <= X[:, 2].min() + 1e-6 * diag]
+
+    def to2(p):
+        p = np.atleast_2d(p)
+        return np.column_stack([p @ plane.x, p @ plane.y])
+
+    o_xy, c_xy, q_xy = to2(Ow), to2(Cw)[0], to2(Qw)[0]
+    stable = bool(np.all((q_xy[0] - c_xy[0]) * (q_xy[0] - o_xy[:, 0]) > 0))
+    mu = float(plan.settings.get("friction_table", 0.5))
+    n = np.cross(axis, Ow - Qw)
+    slides = []
+    for sign in (1.0, -1.0):
+        v = sign * plane.x[:2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = (n[:, 2] - mu * (n[:, :2] @ v)) / n[:, 2]
+        slides.append(bool(np.all(ratio > 0)))
+    return PivotPicture(to2(X), o_xy, c_xy, q_xy, stable, slides[0], slides[1], plane.s, mu)
+
+
+def write_pivot_diagram(plan: Plan, vertices_obj: np.ndarray, k: int, out: str | Path) -> Path:
+    """Draw :func:`pivot_picture` of waypoint ``k`` to a PNG file."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scipy.spatial import ConvexHull
+
+    pic = pivot_picture(plan, vertices_obj, k)
+    fig, ax = plt.subplots(figsize=(6.0, 5.0), dpi=120)
+    sil = pic.silhouette
+    try:
+        hull = ConvexHull(sil)
+        ring = sil[np.r_[hull.vertices, hull.vertices[:1]]]
+        ax.fill(ring[:, 0], ring[:, 1], color="0.85", zorder=0, label="object (projected)")
+    except Exception:  # a degenerate projection: show the points
+        ax.scatter(sil[:, 0], sil[:, 1], s=1, color="0.7")
+    ax.scatter(sil[:, 0], sil[:, 1], s=0.3, color="0.6", zorder=1)
+    lo, hi = sil[:, 0].min(), sil[:, 0].max()
+    span = hi - lo
+    table_y = pic.contacts[:, 1].min()
+    ax.axhline(table_y, color="k", lw=1.5)
+    ax.text(lo, table_y - 0.04 * span, "table", fontsize=8)
+    o = pic.contacts[np.argmin(np.abs(pic.contacts[:, 0] - pic.grasp[0]))]
+    # The friction cone at O, as cut by the pivot plane (its half-angle is atan(mu) for a
+    # horizontal axis; with a tilted axis less of gravity and friction acts in the plane).
+    t2 = pic.friction**2 * pic.gravity_share**2 - (1.0 - pic.gravity_share**2)
+    if t2 > 0:
+        tan_a, h = np.sqrt(t2), 0.6 * (pic.grasp[1] - table_y)
+        ax.plot(
+            [o[0] - tan_a * h, o[0], o[0] + tan_a * h],
+            [o[1] + h, o[1], o[1] + h],
+            "k--",
+            lw=1,
+            label="friction cone at O",
+        )
+    ax.scatter(pic.contacts[:, 0], pic.contacts[:, 1], color="k", s=30, zorder=3, label="O: contact")
+    ax.scatter(*pic.com, color="tab:red", s=40, zorder=3, label="C: centre of mass")
+    ax.scatter(*pic.grasp, color="tab:blue", s=40, marker="s", zorder=3, label="Q: grasp axis")
+    ax.axvline(pic.grasp[0], color="tab:blue", lw=0.8, ls=":")
+    ax.axvline(pic.com[0], color="tab:red", lw=0.8, ls=":")
+    verdict = "stable: Q is not between O and C" if pic.stable else "UNSTABLE: Q lies between O and C"
+    slide = {
+        (True, True): "the contact may slide either way",
+        (True, False): "the contact may slide only towards +x",
+        (False, True): "the contact may slide only towards -x",
+        (False, False): "the contact sticks",
+    }[(pic.slide_plus, pic.slide_minus)]
+    w = plan.waypoints[k]
+    ax.set_title(f"waypoint {k} ({w.mode}): {verdict}\n{slide} (mu = {pic.friction:g})", fontsize=9)
+    ax.set_xlabel("pivot-plane x (m, horizontal)")
+    ax.set_ylabel("pivot-plane y (m, up)")
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out

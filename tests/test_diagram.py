@@ -1,0 +1,39 @@
+"""The Fig. 3 picture of the pivoting plane: the same verdicts as Theorem 1 by hand."""
+
+import numpy as np
+import pytest
+
+from pivotplan.diagram import pivot_picture
+from pivotplan.planfile import PlanError
+
+from .conftest import box_pivot_plan
+
+
+def test_pivot_picture_of_a_tilted_box_by_hand():
+    # The box of test_simulate: tilted 30 deg about y on its edge at x = 0.123 from C.
+    stable, box, _, _ = box_pivot_plan(0.15, 0.02)
+    unstable, *_ = box_pivot_plan(0.07, 0.0)
+    a, b = pivot_picture(stable, box.vertices, 0), pivot_picture(unstable, box.vertices, 0)
+    assert a.stable and not b.stable
+    # Pivot-plane x is horizontal: |x(O) - x(C)| = 0.2 cos 30 - 0.1 sin 30 = 0.1232 m.
+    assert abs(a.contacts[:, 0] - a.com[0]).max() == pytest.approx(0.2 * np.cos(np.pi / 6) - 0.05, abs=1e-9)
+    # Q at x = 0.140 (stable case): 0.15 cos 30 + 0.02 sin 30 from C.
+    assert abs(a.grasp[0] - a.com[0]) == pytest.approx(0.15 * np.cos(np.pi / 6) + 0.01, abs=1e-9)
+    # Q right above O, nearly: inside the friction cone (mu = 0.5), so the contact may
+    # slide only towards Q, not away from it (the paper's Theorem 2).
+    assert a.slide_plus != a.slide_minus
+
+
+def test_pivot_picture_needs_a_held_waypoint():
+    p, box, _, _ = box_pivot_plan(0.15, 0.02, n=3)
+    with pytest.raises(PlanError, match="not in the plan"):
+        pivot_picture(p, box.vertices, 7)
+
+
+def test_diagram_cli_writes_a_png(tmp_path):
+    pytest.importorskip("matplotlib")
+    from pivotplan.diagram import write_pivot_diagram
+
+    p, box, _, _ = box_pivot_plan(0.07, 0.0, n=3)
+    out = write_pivot_diagram(p, box.vertices, 1, tmp_path / "d.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
