@@ -37,3 +37,16 @@ def test_diagram_cli_writes_a_png(tmp_path):
     p, box, _, _ = box_pivot_plan(0.07, 0.0, n=3)
     out = write_pivot_diagram(p, box.vertices, 1, tmp_path / "d.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_info_draws_grasps_and_placements(write_mesh, tmp_path):
+    pytest.importorskip("matplotlib")
+    import trimesh
+
+    from pivotplan.cli import main
+
+    path = write_mesh(trimesh.creation.box(extents=[0.06, 0.04, 0.1]))
+    out = tmp_path / "box.png"
+    assert main(["info", str(path), "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["info", str(path), "--out", str(tmp_path / "box.jpg")]) == 2

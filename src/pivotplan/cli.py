@@ -289,6 +289,18 @@ def cmd_info(args) -> int:
         print(json.dumps(out))
     else:
         print("\n".join(_summary_lines(report, seconds) + _info_lines(report)))
+    if args.out:
+        if Path(args.out).suffix.lower() != ".png":
+            print(f"error: --out {args.out}: the picture is a .png file", file=sys.stderr)
+            return EXIT_INPUT
+        try:
+            from .diagram import write_object_sheet
+        except ImportError as exc:
+            print(f"error: pictures need matplotlib ({exc}); pip install 'pivotplan[viz]'", file=sys.stderr)
+            return EXIT_INPUT
+        path = write_object_sheet(report.model, args.out)
+        if not args.json:
+            print(f"picture of the grasps and placements: {path}")
     return EXIT_OK
 
 
@@ -856,6 +868,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="print the object model in detail (placements, grasps)")
     _object_options(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", help="also draw the grasps and placements to this .png (the viz extra)")
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("problems", help="sample reorientation problems as the paper's study does")

@@ -153,3 +153,79 @@ def write_pivot_diagram(plan: Plan, vertices_obj: np.ndarray, k: int, out: str |
     fig.savefig(out)
     plt.close(fig)
     return out
+
+
+def write_object_sheet(model, out: str | Path, *, max_faces: int = 4000, max_placements: int = 8) -> Path:
+    """One PNG to check a new object at a glance: its grasps and its stable placements.
+
+    The first panel shows the mesh with every grasp as a red segment between its two
+    contacts; then one panel per placement (most stable first) shows the object resting
+    on the table as it would be placed, with its tipping angle and the number of grasps
+    usable there at a 40 degree tilt limit.
+
+    Parameters
+    ----------
+    model : ObjectModel
+    out : str or Path
+        ``.png``.
+    max_faces : int
+        Faces drawn per panel (a seeded subset of larger meshes).
+    max_placements : int
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    V = np.asarray(model.mesh.vertices)
+    F = np.asarray(model.mesh.faces)
+    if len(F) > max_faces:
+        F = F[np.random.default_rng(0).choice(len(F), max_faces, replace=False)]
+    places = list(model.placements)[:max_placements]
+    n = 1 + len(places)
+    cols = min(n, 3)
+    rows = (n + cols - 1) // cols
+    fig = plt.figure(figsize=(4.2 * cols, 4.0 * rows), dpi=100)
+    size = float(np.linalg.norm(np.ptp(V, axis=0)))
+
+    def panel(i, Vw, title, grasps=False, table=False):
+        ax = fig.add_subplot(rows, cols, i, projection="3d")
+        tri = Vw[F]
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        shade = 0.35 + 0.6 * np.clip(unit(normal) @ unit(np.array([0.3, -0.5, 0.8])), 0, 1)
+        ax.add_collection3d(
+            Poly3DCollection(tri, facecolors=np.c_[shade, shade * 0.9, shade * 0.6], linewidths=0)
+        )
+        if grasps:
+            for p1, p2 in zip(model.grasps.p1, model.grasps.p2, strict=True):
+                ax.plot(*np.c_[p1, p2], color="tab:red", lw=0.8)
+        if table:
+            lo, hi = Vw[:, :2].min(axis=0) - 0.1 * size, Vw[:, :2].max(axis=0) + 0.1 * size
+            xx, yy = np.meshgrid([lo[0], hi[0]], [lo[1], hi[1]])
+            ax.plot_surface(xx, yy, np.zeros_like(xx), color="0.8", alpha=0.5)
+        c = 0.5 * (Vw.min(axis=0) + Vw.max(axis=0))
+        r = 0.55 * size
+        ax.set_xlim(c[0] - r, c[0] + r)
+        ax.set_ylim(c[1] - r, c[1] + r)
+        ax.set_zlim(c[2] - r, c[2] + r)
+        ax.set_box_aspect((1, 1, 1))
+        ax.set_title(title, fontsize=9)
+        ax.set_axis_off()
+
+    panel(1, V, f"{model.name}: {len(model.grasps)} grasps", grasps=True)
+    for i, p in enumerate(places):
+        R = matrix_from_quaternion(p.quat_wxyz)
+        usable = len(model.feasible_grasps(i, 40))
+        panel(
+            i + 2,
+            V @ R.T + p.position,
+            f"placement {i}: tipping {np.degrees(p.tipping_angle):.1f} deg, {usable} grasps at 40 deg",
+            table=True,
+        )
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
