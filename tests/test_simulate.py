@@ -27,7 +27,7 @@ pytestmark = pytest.mark.sim
 @pytest.fixture(scope="module")
 def mug():
     try:
-        m = pivotplan.prepare("dexnet:mug", normalize=True)
+        m = pivotplan.prepare("dexnet:mug", normalize=True, cache=False)
     except pivotplan.PivotplanError as exc:
         pytest.skip(str(exc))
     ctx = PlanningContext(m)

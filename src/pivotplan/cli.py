@@ -726,6 +726,32 @@ def cmd_diagram(args) -> int:
     return EXIT_OK
 
 
+def cmd_view(args) -> int:
+    from .planfile import Plan, load_plan_mesh
+    from .viewer import write_viewer_html
+
+    plan = Plan.load(args.plan)
+    if not plan.solved:
+        print(f"error: {args.plan} is {plan.status.value}: nothing to show", file=sys.stderr)
+        return EXIT_INPUT
+    out = Path(args.out) if args.out else Path(args.plan).with_suffix(".html")
+    if out.suffix.lower() not in (".html", ".htm"):
+        print(f"error: --out {out}: the viewer is an .html file", file=sys.stderr)
+        return EXIT_INPUT
+    V, F = load_plan_mesh(plan)
+    path = write_viewer_html(plan, V, F, out)
+    print(f"{path}: open it in a browser (works offline; {path.stat().st_size / 1e6:.1f} MB)")
+    if args.serve:
+        import functools
+        import http.server
+
+        handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(path.parent))
+        with http.server.ThreadingHTTPServer(("127.0.0.1", args.port), handler) as httpd:
+            print(f"serving http://127.0.0.1:{httpd.server_address[1]}/{path.name} (Ctrl-C stops)")
+            httpd.serve_forever()
+    return EXIT_OK
+
+
 QUICK_OBJECTS = ("dexnet:mug", "dexnet:bar_clamp", "dexnet:part1")
 
 
@@ -922,6 +948,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output .png")
     p.add_argument("--waypoint", type=int, default=None, help="waypoint index (default: the first pivot)")
     p.set_defaults(func=cmd_diagram)
+
+    p = sub.add_parser("view", help="an interactive 3D viewer of a plan: one offline HTML file")
+    p.add_argument("plan", help="a plan file")
+    p.add_argument("--out", help="output .html (default: next to the plan)")
+    p.add_argument("--serve", action="store_true", help="also serve it on localhost")
+    p.add_argument("--port", type=int, default=8000)
+    p.set_defaults(func=cmd_view)
 
     p = sub.add_parser("bench", help="the paper's simulation study (Fig. 6): both planners, tables and plots")
     p.add_argument("objects", nargs="*", help="objects or folders of meshes (default: the Dex-Net objects)")
