@@ -50,3 +50,42 @@ def test_info_draws_grasps_and_placements(write_mesh, tmp_path):
     assert main(["info", str(path), "--out", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["info", str(path), "--out", str(tmp_path / "box.jpg")]) == 2
+
+
+def test_grid_of_a_held_box_marks_its_rolling_zone():
+    from pivotplan.diagram import grasp_grid
+
+    for (x, z), unstable in (((0.15, 0.02), False), ((0.07, 0.0), True)):
+        p, box, _, _ = box_pivot_plan(x, z, n=5)
+        gr = grasp_grid(p, box.vertices, box.faces, 0)
+        assert gr["collision"].shape == gr["table"].shape == (len(gr["gripper_deg"]), len(gr["object_deg"]))
+        assert len(gr["path"]) == 5 and np.allclose(gr["path"], 0.0)  # held still
+        at_zero = int(np.argmin(np.abs(gr["object_deg"])))
+        # Condition (3) at the start decides whether the start column is a rolling zone.
+        assert bool(gr["rolling"][at_zero]) == unstable
+        # Palm down at the start: tilt 0 is inside any limit.
+        assert gr["tilt_ok"][int(np.argmin(np.abs(gr["gripper_deg"]))), at_zero]
+
+
+def test_diagram_cli_draws_every_grasp_segment(tmp_path):
+    pytest.importorskip("matplotlib")
+    from pivotplan.cli import main
+
+    p, box, _, _ = box_pivot_plan(0.15, 0.02, n=4)
+    mesh_path = tmp_path / "box.stl"
+    box.export(mesh_path)
+    import dataclasses
+    import hashlib
+
+    p = dataclasses.replace(
+        p,
+        object={
+            **p.object,
+            "mesh": str(mesh_path),
+            "mesh_sha256": hashlib.sha256(mesh_path.read_bytes()).hexdigest(),
+        },
+    )
+    f = p.save(tmp_path / "box.json")
+    assert main(["diagram", str(f), "--out", str(tmp_path / "d.png")]) == 0
+    assert (tmp_path / "d.png").exists() and (tmp_path / "d-grasp-0.png").exists()
+    assert main(["diagram", str(f), "--out", str(tmp_path / "d.jpg")]) == 2

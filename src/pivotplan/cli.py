@@ -701,7 +701,7 @@ def cmd_render(args) -> int:
 
 
 def cmd_diagram(args) -> int:
-    from .planfile import Plan, load_plan_mesh
+    from .planfile import HELD_MODES, Plan, load_plan_mesh
 
     if Path(args.out).suffix.lower() != ".png":
         print(f"error: --out {args.out}: the diagram is a .png file", file=sys.stderr)
@@ -720,9 +720,23 @@ def cmd_diagram(args) -> int:
     k = args.waypoint
     if k is None:
         k = next((i for i, w in enumerate(plan.waypoints) if w.mode == "pivot"), 0)
-    V, _ = load_plan_mesh(plan)
+    V, F = load_plan_mesh(plan)
     out = write_pivot_diagram(plan, V, k, args.out)
-    print(f"{out}: the pivoting plane at waypoint {k} ({plan.waypoints[k].mode})")
+    print(f"{out}: the pivoting plane at waypoint {k} ({plan.waypoints[k].mode}), as in Fig. 3")
+    from .diagram import write_grid_diagram
+
+    wps = plan.waypoints
+    starts = [
+        i
+        for i, w in enumerate(wps)
+        if w.grasp is not None
+        and (i == 0 or wps[i - 1].grasp != w.grasp or wps[i - 1].mode not in HELD_MODES)
+    ]
+    for i in starts:
+        path = write_grid_diagram(
+            plan, V, F, i, Path(args.out).with_name(f"{Path(args.out).stem}-grasp-{i}.png")
+        )
+        print(f"{path}: object and gripper angles of the grasp from waypoint {i}, as in Fig. 4")
     return EXIT_OK
 
 
@@ -943,7 +957,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels")
     p.set_defaults(func=cmd_render)
 
-    p = sub.add_parser("diagram", help="the pivoting plane at a waypoint (the paper's Fig. 3) as a PNG")
+    p = sub.add_parser(
+        "diagram", help="the pivoting plane (Fig. 3) and each grasp's angle grid (Fig. 4) as PNGs"
+    )
     p.add_argument("plan", help="a plan file")
     p.add_argument("--out", required=True, help="output .png")
     p.add_argument("--waypoint", type=int, default=None, help="waypoint index (default: the first pivot)")

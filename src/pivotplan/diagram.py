@@ -16,7 +16,7 @@ import numpy as np
 
 from .mechanics import pivot_plane
 from .planfile import HELD_MODES, Plan, PlanError
-from .rotations import matrix_from_quaternion, unit
+from .rotations import matrix_from_quaternion, perpendicular, unit
 
 __all__ = ["PivotPicture", "pivot_picture", "write_pivot_diagram"]
 
@@ -223,6 +223,166 @@ def write_object_sheet(model, out: str | Path, *, max_faces: int = 4000, max_pla
             f"placement {i}: tipping {np.degrees(p.tipping_angle):.1f} deg, {usable} grasps at 40 deg",
             table=True,
         )
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def _rot(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    from .rotations import matrix_from_axis_angle
+
+    return matrix_from_axis_angle(axis, angle)
+
+
+def _signed_angle(u: np.ndarray, v: np.ndarray, axis: np.ndarray) -> float:
+    return float(np.arctan2(np.cross(u, v) @ axis, u @ v))
+
+
+def grasp_grid(
+    plan: Plan, vertices_obj: np.ndarray, faces: np.ndarray, k0: int, *, step_deg: float = 2.0
+) -> dict:
+    """The paper's Fig. 4 for the one-grasp segment that starts at waypoint ``k0``.
+
+    With the grasp axis fixed in the world (stage 1), the state is the object angle and
+    the gripper angle about it, both measured from waypoint ``k0``. On a grid of both:
+
+    - ``collision``: the gripper boxes hit the object (a function of their difference);
+    - ``table``: a gripper box goes below the table;
+    - ``tilt_ok``: the tilt is within the limit (a band of gripper angles);
+    - ``rolling``: object angles where condition (3) fails on the real contact, so the
+      gripper must turn with the object (the rolling zones);
+    - ``path``: the plan's waypoints while the axis stays fixed, with their modes.
+
+    Returns
+    -------
+    dict
+        ``object_deg (n,)``, ``gripper_deg (m,)``, boolean ``(m, n)`` arrays, ``path``
+        ``(k, 2)`` degrees, ``modes``, and ``k_end``, the last waypoint drawn.
+    """
+    from .collision import ObjectCollider
+
+    wps = plan.waypoints
+    w0 = wps[k0]
+    if w0.mode not in HELD_MODES:
+        raise PlanError(f"waypoint {k0} is {w0.mode}: a grasp segment starts at a held waypoint")
+    g = plan.grasps[w0.grasp]
+    V = np.asarray(vertices_obj, dtype=float)
+    Ro0 = matrix_from_quaternion(w0.object_quat_wxyz)
+    Rg0 = matrix_from_quaternion(w0.gripper_quat_wxyz)
+    x_obj = unit(np.asarray(g.p2) - np.asarray(g.p1))
+    a = Ro0 @ x_obj
+    # The plan's path while the axis stays put (stage 1).
+    path, modes, k = [], [], k0
+    while k < len(wps) and wps[k].grasp == w0.grasp and wps[k].mode in HELD_MODES:
+        Ro = matrix_from_quaternion(wps[k].object_quat_wxyz)
+        Rg = matrix_from_quaternion(wps[k].gripper_quat_wxyz)
+        if abs((Ro @ x_obj) @ a) < np.cos(np.radians(0.5)):
+            break
+        u = perpendicular(a)
+        th_o = _signed_angle(u, (Ro @ Ro0.T) @ u, a)
+        th_g = _signed_angle(Rg0[:, 2], Rg[:, 2], a)
+        path.append((th_o, th_g))
+        modes.append(wps[k].mode)
+        k += 1
+    path_deg = np.degrees(np.unwrap(np.array(path), axis=0))
+    lo_o, hi_o = path_deg[:, 0].min() - 30, path_deg[:, 0].max() + 30
+    lo_g, hi_g = path_deg[:, 1].min() - 60, path_deg[:, 1].max() + 60
+    obj_deg = np.arange(lo_o, hi_o + 1e-9, step_deg)
+    grp_deg = np.arange(lo_g, hi_g + 1e-9, step_deg)
+    Ro_grid = _rot(a, np.radians(obj_deg)) @ Ro0  # (n, 3, 3)
+    Rg_grid = _rot(a, np.radians(grp_deg)) @ Rg0  # (m, 3, 3)
+    # Object collision depends on the relative angle only.
+    rel_deg = np.unique(np.round((grp_deg[:, None] - obj_deg[None]) / step_deg).astype(int)) * step_deg
+    c = np.array([b["center"] for b in g.gripper_boxes], dtype=float).reshape(-1, 3)
+    h = np.array([b["half_extents"] for b in g.gripper_boxes], dtype=float).reshape(-1, 3)
+    Rrel0 = Ro0.T @ Rg0
+    Rrel = _rot(x_obj, np.radians(rel_deg)) @ Rrel0  # gripper in the object frame
+    mid = (np.asarray(g.p1) + np.asarray(g.p2)) / 2.0
+    hit_rel = np.zeros(len(rel_deg), dtype=bool)
+    if len(c):
+        collider = ObjectCollider(V, np.asarray(faces))
+        centers = (np.einsum("rij,bj->rbi", Rrel, c) + mid).reshape(-1, 3)
+        rots = np.repeat(Rrel, len(c), axis=0)
+        hit = collider.boxes_collide(centers, rots, np.tile(h, (len(rel_deg), 1)))
+        hit_rel = hit.reshape(len(rel_deg), len(c)).any(axis=1)
+    rel_index = {round(r / step_deg): i for i, r in enumerate(rel_deg)}
+    rel_grid = np.round((grp_deg[:, None] - obj_deg[None]) / step_deg).astype(int)
+    collision = hit_rel[np.vectorize(rel_index.get)(rel_grid)]
+    # Table: gripper origin height (object resting) minus the depth of its lowest corner.
+    low_obj = (V @ Ro_grid.transpose(0, 2, 1))[..., 2].min(axis=1)  # (n,)
+    q_z = (Ro_grid @ mid)[:, 2] - low_obj  # (n,)
+    if len(c):
+        up = Rg_grid[:, 2, :]  # world z in each gripper frame, (m, 3)
+        depth = (up @ c.T - np.abs(up) @ h.T).min(axis=1)  # (m,)
+    else:
+        depth = np.zeros(len(grp_deg))
+    table = (q_z[None] + depth[:, None]) < 0
+    limit = float(plan.settings.get("tilt_limit_deg", 90.0))
+    tilt = np.degrees(np.arccos(np.clip(-Rg_grid[:, 2, 2], -1, 1)))
+    tilt_ok = np.broadcast_to((tilt <= limit)[:, None], collision.shape)
+    # Rolling zones: condition (3) on the real contact, per object angle.
+    plane = pivot_plane(a)
+    com = np.asarray(plan.object["com"], dtype=float)
+    rolling = np.zeros(len(obj_deg), dtype=bool)
+    for i, R in enumerate(Ro_grid):
+        X = V @ R.T
+        o_x = X[X[:, 2] <= X[:, 2].min() + 1e-6 * np.ptp(X[:, 2])] @ plane.x
+        qx, cx = (R @ mid) @ plane.x, (R @ com) @ plane.x
+        rolling[i] = not np.all((qx - cx) * (qx - o_x) > 0)
+    return {
+        "object_deg": obj_deg,
+        "gripper_deg": grp_deg,
+        "collision": collision,
+        "table": table,
+        "tilt_ok": tilt_ok,
+        "rolling": rolling,
+        "path": path_deg,
+        "modes": modes,
+        "k_end": k0 + len(path) - 1,
+        "tilt_limit_deg": limit,
+    }
+
+
+def write_grid_diagram(
+    plan: Plan, vertices_obj: np.ndarray, faces: np.ndarray, k0: int, out: str | Path
+) -> Path:
+    """Draw :func:`grasp_grid` (the paper's Fig. 4) to a PNG file."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    gr = grasp_grid(plan, vertices_obj, faces, k0)
+    xo, yg = gr["object_deg"], gr["gripper_deg"]
+    img = np.ones((len(yg), len(xo), 3))
+    img[~gr["tilt_ok"]] = (0.85, 0.85, 0.85)
+    img[:, gr["rolling"]] *= np.array([0.85, 0.92, 1.0])
+    img[gr["table"]] = (0.55, 0.45, 0.35)
+    img[gr["collision"]] = (0.25, 0.25, 0.25)
+    fig, ax = plt.subplots(figsize=(6.4, 5.0), dpi=120)
+    ext = (xo[0], xo[-1], yg[0], yg[-1])
+    ax.imshow(img, origin="lower", extent=ext, aspect="auto", interpolation="nearest")
+    colours = {"pivot": "tab:orange", "roll": "tab:blue", "carry": "tab:purple"}
+    p = gr["path"]
+    ax.plot(p[:, 0], p[:, 1], color="k", lw=1)
+    for mode in set(gr["modes"]):
+        sel = [i for i, m in enumerate(gr["modes"]) if m == mode]
+        ax.scatter(p[sel, 0], p[sel, 1], s=8, color=colours.get(mode, "k"), zorder=3, label=f"plan: {mode}")
+    ax.axvline(p[-1, 0], color="tab:green", ls="--", lw=1, label="goal of stage 1")
+    handles = ax.get_legend_handles_labels()[0] + [
+        Patch(color=(0.25, 0.25, 0.25), label="gripper hits the object"),
+        Patch(color=(0.55, 0.45, 0.35), label="gripper hits the table"),
+        Patch(color=(0.85, 0.85, 0.85), label=f"tilt over {gr['tilt_limit_deg']:g} deg"),
+        Patch(color=(0.85, 0.92, 1.0), label="rolling zone (condition 3 fails)"),
+    ]
+    ax.legend(handles=handles, fontsize=7, loc="upper left")
+    ax.set_xlabel("object angle about the grasp axis (deg)")
+    ax.set_ylabel("gripper angle about the grasp axis (deg)")
+    ax.set_title(f"grasp {plan.waypoints[k0].grasp}, waypoints {k0}-{gr['k_end']} (axis fixed)", fontsize=9)
     fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
