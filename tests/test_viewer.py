@@ -3,6 +3,7 @@
 import json
 import shutil
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -102,3 +103,30 @@ def test_chromium_draws_the_object_and_the_gripper(mug_plan, tmp_path):
         assert _share_like(img, colour) > 0.002, "gripper not drawn in its mode colour"
     # Stepping the timeline moves the scene.
     assert np.abs(img_a - img_b).mean() > 1.0
+
+
+@needs_dexnet
+def test_diagrams_of_a_dexnet_plan(mug_plan, tmp_path):
+    pytest.importorskip("matplotlib")
+    from pivotplan.diagram import grasp_grid, write_grid_diagram, write_pivot_diagram
+
+    m, p = mug_plan
+    V, F = m.mesh.vertices, m.mesh.faces
+    pivots = [k for k, w in enumerate(p.waypoints) if w.mode == "pivot"]
+    if pivots:
+        assert write_pivot_diagram(p, V, pivots[0], tmp_path / "plane.png").stat().st_size > 1000
+    gr = grasp_grid(p, V, F, 0)
+    # The plan's own path must lie where the gripper clears the object and the tilt is allowed.
+    col = np.clip(np.searchsorted(gr["object_deg"], gr["path"][:, 0]), 0, len(gr["object_deg"]) - 1)
+    row = np.clip(np.searchsorted(gr["gripper_deg"], gr["path"][:, 1]), 0, len(gr["gripper_deg"]) - 1)
+    assert np.mean(~gr["collision"][row, col]) > 0.9
+    assert write_grid_diagram(p, V, F, 0, tmp_path / "grid.png").stat().st_size > 1000
+
+
+def test_core_never_imports_plotting_or_mujoco():
+    code = (
+        "import sys, pivotplan, pivotplan.cli, pivotplan.check, pivotplan.planner, pivotplan.viewer;"
+        "bad = [m for m in ('matplotlib', 'mujoco') if m in sys.modules];"
+        "assert not bad, bad"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
