@@ -172,3 +172,68 @@ def test_render_writes_an_animation_of_the_plan(mug, tmp_path):
     assert frame.std() > 10
     assert main(["render", str(f), "--out", str(tmp_path / "x.avi")]) == 2
     assert main(["render", str(f), "--out", str(out), "--size", "big"]) == 2
+
+
+def test_a_regrasp_keeps_the_error_built_up_before_it():
+    # A plan that claims the released box turned 12 deg about the vertical while it lay
+    # still. The replay must not pull it onto the plan when the next grasp closes.
+    import trimesh
+
+    from pivotplan.planfile import PlanGrasp, PlanStatus, Waypoint
+    from pivotplan.rotations import matrix_from_axis_angle, quaternion_from_matrix
+
+    box = trimesh.creation.box(extents=[0.4, 0.1, 0.2])
+    R_g = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    pos = np.array([0.0, 0.0, 0.1])
+
+    def held(mode, yaw):
+        Rz = matrix_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.radians(yaw))
+        return Waypoint(
+            mode, "0", pos, quaternion_from_matrix(Rz), pos.copy(), quaternion_from_matrix(Rz @ R_g)
+        )
+
+    def free(yaw):
+        w = held("free", yaw)
+        return Waypoint(
+            "free",
+            None,
+            w.object_pos,
+            w.object_quat_wxyz,
+            w.gripper_pos + np.array([0.0, 0.0, 0.2]),
+            w.gripper_quat_wxyz,
+        )
+
+    wps = (held("roll", 0), held("roll", 0), free(0), free(12), held("roll", 12), held("roll", 12))
+    settings = {
+        "tilt_limit_deg": 40.0,
+        "friction_table": 0.5,
+        "workspace_min": [-1, -1, 0],
+        "workspace_max": [1, 1, 1],
+    }
+    grasp = PlanGrasp(np.array([0.0, -0.05, 0.0]), np.array([0.0, 0.05, 0.0]), ())
+    p = Plan(
+        "pivoting",
+        PlanStatus.SOLVED,
+        None,
+        {},
+        {"mesh": "box", "com": [0.0, 0.0, 0.0]},
+        settings,
+        {"0": grasp},
+        wps,
+    )
+    r = simulate_plan(p, box.vertices, box.faces)
+    assert r.final_orientation_error_deg == pytest.approx(12.0, abs=1.0)
+    assert not r.success and any("final orientation error" in x for x in r.reasons)
+
+
+def test_a_held_waypoint_without_a_grasp_is_refused(mug, tmp_path):
+    from pivotplan.cli import main
+
+    _, plans = mug
+    data = plans[0].to_dict()
+    data["waypoints"][1]["grasp"] = None
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps(data))
+    assert main(["simulate", str(f)]) == 2
+    with pytest.raises(PlanError, match="must name its grasp"):
+        Plan.load(f)

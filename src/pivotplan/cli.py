@@ -805,9 +805,13 @@ def cmd_bench(args) -> int:
     from .studyreport import write_csv, write_json_summary, write_plots, write_summary
 
     specs = _bench_objects(args)
-    tilts = tuple(
-        float(t) for t in (args.tilts or ("20,40,60" if args.quick else "10,20,30,40,50,60,70,80")).split(",")
-    )
+    text = args.tilts or ("20,40,60" if args.quick else "10,20,30,40,50,60,70,80")
+    try:
+        tilts = tuple(float(t) for t in text.split(","))
+    except ValueError:
+        raise SettingsError(
+            f"--tilts {text!r}: give tilt limits in degrees separated by commas, e.g. 20,40,60"
+        ) from None
     n = args.n if args.n is not None else (5 if args.quick else 100)
     settings = StudySettings(
         n=n,
@@ -827,11 +831,15 @@ def cmd_bench(args) -> int:
         prepare_with_report(spec, normalize=settings.normalize, units=settings.units)
     jobs = [(spec, t) for spec in specs for t in tilts]
     rows = []
+    failed: list[str] = []
     workers = max(1, args.workers or os.cpu_count() or 1)
     bar = tqdm(total=len(jobs), desc="batches", unit="batch", disable=args.no_progress)
     if workers == 1:
         for spec, t in jobs:
-            rows += run_batch(spec, t, settings)
+            try:
+                rows += run_batch(spec, t, settings)
+            except PivotplanError as exc:
+                failed.append(f"{spec} at {t:g} deg: {exc}")
             bar.update()
     else:
         # One thread per worker process: the work is split by processes already.
@@ -839,9 +847,13 @@ def cmd_bench(args) -> int:
             os.environ.setdefault(var, "1")
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = [pool.submit(run_batch, spec, t, settings) for spec, t in jobs]
+            futures = {pool.submit(run_batch, spec, t, settings): (spec, t) for spec, t in jobs}
             for fut in as_completed(futures):
-                rows += fut.result()
+                try:
+                    rows += fut.result()
+                except Exception as exc:  # one bad batch must not lose the others
+                    spec, t = futures[fut]
+                    failed.append(f"{spec} at {t:g} deg: {type(exc).__name__}: {exc}")
                 bar.update()
     bar.close()
     order = {(object_label(s), float(t)): i for i, (s, t) in enumerate(jobs)}
@@ -882,14 +894,28 @@ def cmd_bench(args) -> int:
     )
     if not plots:
         print("(no plots: matplotlib is not installed; pip install 'pivotplan[viz]')")
+    status = EXIT_OK
+    for msg in failed:
+        print(f"error: batch {msg}", file=sys.stderr)
+        status = 1
+    if not rows:
+        print("error: no problem could be posed for these objects and tilt limits", file=sys.stderr)
+        return EXIT_INPUT
     bad = sum(s.solved - s.checked_ok for s in summaries)
     if bad:
         print(
             f"warning: {bad} solved plans failed the checker (see check_rules in problems.csv)",
             file=sys.stderr,
         )
-        return 1
-    return EXIT_OK
+        status = 1
+    sim_bad = sum(s.simulated - s.sim_ok for s in summaries)
+    if sim_bad:
+        print(
+            f"warning: {sim_bad} replayed plans failed in simulation (see sim_ok in problems.csv)",
+            file=sys.stderr,
+        )
+        status = 1
+    return status
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -199,7 +199,9 @@ class Plan:
                 if mode not in MODES:
                     raise ValueError(f"unknown mode {mode!r}")
                 gid = w.get("grasp")
-                if mode != "free" and gid is not None and str(gid) not in grasps:
+                if mode != "free" and gid is None:
+                    raise ValueError(f"a {mode} waypoint must name its grasp")
+                if mode != "free" and str(gid) not in grasps:
                     raise ValueError(f"grasp {gid!r} is not listed in 'grasps'")
                 waypoints.append(
                     Waypoint(

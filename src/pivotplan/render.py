@@ -59,7 +59,9 @@ def render_plan(
     if not plan.solved or not plan.waypoints:
         raise PlanError("only a solved plan with waypoints can be rendered")
     V = np.asarray(vertices_obj, dtype=float)
-    sc = _build_scene(plan, V, np.asarray(faces), SimSettings())
+    if not (16 <= size[0] <= 4096 and 16 <= size[1] <= 4096):
+        raise PlanError(f"frame size {size[0]}x{size[1]} is out of range (16 to 4096 pixels each way)")
+    sc = _build_scene(plan, V, np.asarray(faces), SimSettings(), size)
     m, d = sc.model, sc.data
     try:
         renderer = mujoco.Renderer(m, height=size[1], width=size[0])

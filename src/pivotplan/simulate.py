@@ -310,11 +310,20 @@ class _Scene:
     size: float
 
 
-def _build_scene(plan: Plan, V: np.ndarray, F: np.ndarray, s: SimSettings) -> _Scene:
+def _build_scene(
+    plan: Plan, V: np.ndarray, F: np.ndarray, s: SimSettings, frame_size: tuple[int, int] = (640, 480)
+) -> _Scene:
     from scipy.spatial import ConvexHull
 
-    mu = float(plan.settings["friction_table"])
-    com = np.asarray(plan.object["com"], dtype=float)
+    missing = [k for k in ("friction_table", "tilt_limit_deg") if k not in (plan.settings or {})]
+    missing += [f"object.{k}" for k in ("com",) if k not in (plan.object or {})]
+    if missing:
+        raise PlanError(f"the plan lacks {missing}: the replay needs them (see PLAN_FORMAT.md)")
+    try:
+        mu = float(plan.settings["friction_table"])
+        com = np.asarray(plan.object["com"], dtype=float).reshape(3)
+    except (TypeError, ValueError):
+        raise PlanError("the plan's friction_table or object.com is not a number / 3 numbers") from None
     size = float(np.linalg.norm(np.ptp(V, axis=0)))
     hull = ConvexHull(V)
     hull_v = V[hull.vertices]
@@ -346,7 +355,7 @@ def _build_scene(plan: Plan, V: np.ndarray, F: np.ndarray, s: SimSettings) -> _S
   <compiler inertiafromgeom="false" angle="radian"/>
   <option timestep="{s.timestep:.6g}" cone="elliptic" integrator="implicitfast"/>
   <visual>
-    <global offwidth="1280" offheight="960"/>
+    <global offwidth="{max(int(frame_size[0]), 64)}" offheight="{max(int(frame_size[1]), 64)}"/>
     <quality shadowsize="1024"/>
   </visual>
   <asset>
@@ -429,6 +438,17 @@ def _build_scene(plan: Plan, V: np.ndarray, F: np.ndarray, s: SimSettings) -> _S
     )
 
 
+_DIVERGENCE = (
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+)
+
+
+class _Diverged(Exception):
+    """The integrator blew up (MuJoCo then resets the state)."""
+
+
 class _Replay:
     """Drives one scene along one plan."""
 
@@ -480,29 +500,24 @@ class _Replay:
     def apply(self, mode: str, gid: str | None, k: int) -> None:
         """Switch the grasp constraints to ``mode`` (held with grasp ``gid`` or free)."""
         d, m, sc = self.d, self.m, self.sc
-        same_grasp = self.mode in HELD_MODES and mode in HELD_MODES and self.grasp == gid
         d.eq_active[sc.eq_c1] = d.eq_active[sc.eq_c2] = d.eq_active[sc.eq_weld] = 0
-        if mode in ("pivot", "roll", "carry"):
-            g = self.plan.grasps[gid]
-            w = self.plan.waypoints[k]
-            Rg = matrix_from_quaternion(w.gripper_quat_wxyz)
-            Ro = matrix_from_quaternion(w.object_quat_wxyz)
+        # Every grasp closes on the object where it is now, not where the plan says it
+        # is: the fingers are where the plan puts them (the hand follows the plan), the
+        # object keeps whatever error the replay has built up, and the error carries on.
+        ph, Rh = self.hand_pose()
+        po, Ro_sim = self.object_pose()
         if mode == "pivot":
-            for eq, p in ((sc.eq_c1, g.p1), (sc.eq_c2, g.p2)):
-                p = np.asarray(p, dtype=float)
-                m.eq_data[eq, 0:3] = Rg.T @ (Ro @ p + w.object_pos - w.gripper_pos)
-                m.eq_data[eq, 3:6] = p
+            g = self.plan.grasps[gid]
+            half = 0.5 * float(np.linalg.norm(np.asarray(g.p2) - np.asarray(g.p1)))
+            for eq, x in ((sc.eq_c1, -half), (sc.eq_c2, half)):
+                tip = np.array([x, 0.0, 0.0])  # fingertip, hand frame (x = grasp axis)
+                m.eq_data[eq, 0:3] = tip
+                m.eq_data[eq, 3:6] = Ro_sim.T @ (ph + Rh @ tip - po)
                 d.eq_active[eq] = 1
         elif mode in ("roll", "carry"):
-            if same_grasp:  # a firmer grasp keeps the object as it is now
-                ph, Rh = self.hand_pose()
-                po, Ro_sim = self.object_pose()
-                rel_p, rel_R = Rh.T @ (po - ph), Rh.T @ Ro_sim
-            else:  # the fingers close where the plan puts them
-                rel_p, rel_R = Rg.T @ (w.object_pos - w.gripper_pos), Rg.T @ Ro
             m.eq_data[sc.eq_weld, 0:3] = 0.0
-            m.eq_data[sc.eq_weld, 3:6] = rel_p
-            m.eq_data[sc.eq_weld, 6:10] = quaternion_from_matrix(rel_R)
+            m.eq_data[sc.eq_weld, 3:6] = Rh.T @ (po - ph)
+            m.eq_data[sc.eq_weld, 6:10] = quaternion_from_matrix(Rh.T @ Ro_sim)
             m.eq_data[sc.eq_weld, 10] = 1.0
             d.eq_active[sc.eq_weld] = 1
         # Compliant in z only while rolling; elsewhere the hand follows the plan exactly.
@@ -522,6 +537,12 @@ class _Replay:
             if self.frame_sink is not None and self.d.time >= self.next_frame:
                 self.frame_sink(self, self.caption)
                 self.next_frame += self.frame_dt
+        # MuJoCo resets a diverged simulation and carries on: never measure after that.
+        for w in _DIVERGENCE:
+            if self.d.warning[w].number > 0:
+                raise _Diverged(
+                    f"the physics diverged at t = {self.d.time:.3f} s ({mujoco.mjtWarning(w).name})"
+                )
 
     def move(self, a, b, duration: float) -> None:
         """Drive the wrist from waypoint ``a`` to ``b`` at constant speed, one step at a time."""
@@ -609,7 +630,7 @@ def simulate_plan(
     if not plan.solved or len(plan.waypoints) == 0:
         raise PlanError("only a solved plan with waypoints can be simulated")
     t0 = time.perf_counter()
-    sc = _build_scene(plan, np.asarray(vertices_obj, dtype=float), np.asarray(faces), s)
+    sc = _build_scene(plan, np.asarray(vertices_obj, dtype=float), np.asarray(faces), s, video_size)
     m, d = sc.model, sc.data
     wps = plan.waypoints
     w0 = wps[0]
@@ -635,40 +656,50 @@ def simulate_plan(
         mujoco.mj_forward(m, d)
         rp.apply(w0.mode, w0.grasp, 0)
         rp.caption = f"waypoint 0/{len(wps) - 1}  {w0.mode}"
-        rp.hold(s.settle_s)
         results = [rp.measure(0, w0.mode)]
         lost = False
-        for k in range(1, len(wps)):
-            a, b = wps[k - 1], wps[k]
-            rp.k = k
-            held = a.mode in HELD_MODES and b.mode in HELD_MODES and a.grasp == b.grasp
-            mode, gid = (b.mode, b.grasp) if held else ("free", None)
-            change = (mode, gid) != (rp.mode, rp.grasp)
-            if change:
-                rp.hold(s.pause_s)
-                rp.apply(mode, gid, k)
-            tilt = math.degrees(math.acos(np.clip(-matrix_from_quaternion(b.gripper_quat_wxyz)[2, 2], -1, 1)))
-            limit = float(plan.settings["tilt_limit_deg"])
-            rp.caption = f"waypoint {k}/{len(wps) - 1}  {mode}  tilt {tilt:.0f}/{limit:.0f} deg"
-            if change:
-                rp.hold(s.pause_s)
-            rp.move(a, b, _duration(a, b, s, sc.size))
-            results.append(rp.measure(k, mode))
-            if results[-1].orientation_error_deg > 3.0 * max(s.topple_deg, 1.0):
-                lost = True  # the object is gone: the rest of the plan cannot be compared
-                break
-        if not lost:
+        diverged = None
+        try:
             rp.hold(s.settle_s)
-            results[-1] = rp.measure(len(wps) - 1, results[-1].mode)
+            results = [rp.measure(0, w0.mode)]
+            _run(rp, plan, s, sc, results)
+        except _Diverged as exc:
+            diverged = str(exc)
+        lost = bool(results) and results[-1].orientation_error_deg > 3.0 * max(s.topple_deg, 1.0)
     finally:
         if renderer is not None:
             renderer.close()
         if writer is not None:
             writer.close()
-    return _verdict(plan, sc, s, results, float(d.time), time.perf_counter() - t0, lost)
+    return _verdict(plan, sc, s, results, float(d.time), time.perf_counter() - t0, lost, diverged)
 
 
-def _verdict(plan, sc, s, results, sim_time, wall, lost) -> SimReport:
+def _run(rp: _Replay, plan: Plan, s: SimSettings, sc: _Scene, results: list) -> None:
+    """Replay waypoints 1.. into ``results``; stops early when the object is lost."""
+    wps = plan.waypoints
+    for k in range(1, len(wps)):
+        a, b = wps[k - 1], wps[k]
+        rp.k = k
+        held = a.mode in HELD_MODES and b.mode in HELD_MODES and a.grasp == b.grasp
+        mode, gid = (b.mode, b.grasp) if held else ("free", None)
+        change = (mode, gid) != (rp.mode, rp.grasp)
+        if change:
+            rp.hold(s.pause_s)
+            rp.apply(mode, gid, k)
+        tilt = math.degrees(math.acos(np.clip(-matrix_from_quaternion(b.gripper_quat_wxyz)[2, 2], -1, 1)))
+        limit = float(plan.settings["tilt_limit_deg"])
+        rp.caption = f"waypoint {k}/{len(wps) - 1}  {mode}  tilt {tilt:.0f}/{limit:.0f} deg"
+        if change:
+            rp.hold(s.pause_s)
+        rp.move(a, b, _duration(a, b, s, sc.size))
+        results.append(rp.measure(k, mode))
+        if results[-1].orientation_error_deg > 3.0 * max(s.topple_deg, 1.0):
+            return  # the object is gone: the rest of the plan cannot be compared
+    rp.hold(s.settle_s)
+    results[-1] = rp.measure(len(wps) - 1, results[-1].mode)
+
+
+def _verdict(plan, sc, s, results, sim_time, wall, lost, diverged=None) -> SimReport:
     final = results[-1]
     touching = [r for r in results if r.mode != "carry"]
     max_err = max(r.orientation_error_deg for r in results)
@@ -676,6 +707,8 @@ def _verdict(plan, sc, s, results, sim_time, wall, lost) -> SimReport:
     lost_table = any(r.lowest_z > s.lift_tol * sc.size for r in touching)
     slid = any(r.horizontal_error > s.slide_tol * sc.size for r in touching)
     reasons = []
+    if diverged:
+        reasons.append(f"{diverged}; the replay stopped at waypoint {final.index}")
     if lost:
         reasons.append(
             f"the object was lost at waypoint {final.index} ({final.orientation_error_deg:.0f} deg off)"

@@ -14,6 +14,7 @@ writes the CSV, the table and the plots.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -22,7 +23,7 @@ from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-from .errors import SettingsError
+from .errors import PivotplanError, SettingsError
 
 __all__ = ["PAPER", "StudyRow", "StudySettings", "Summary", "run_batch", "summarize"]
 
@@ -162,13 +163,18 @@ def run_batch(spec: str, tilt: float, settings: StudySettings) -> list[StudyRow]
         warnings.simplefilter("ignore")
         model = prepare(spec, normalize=settings.normalize, units=settings.units)
     name = object_label(spec)
-    rng = _batch_rng(settings.seed, str(spec), tilt)
-    try:
-        problems = sample_problems(
-            model, settings.n, tilt_limit_deg=tilt, rng=rng, prefix=f"{name}-{tilt:g}-"
-        )
-    except ValueError:
-        return []  # no orientation admits a grasp at this tilt limit: nothing to plan
+    # Seeded by the object's name (a collection name as given), not by how a path was typed.
+    key = str(spec) if str(spec).startswith(("dexnet:", "ycb:")) else name
+    rng = _batch_rng(settings.seed, key, tilt)
+    problems, unsampled = [], []
+    for n_i in range(settings.n):  # one at a time: the same draws as all at once
+        pid = f"{name}-{tilt:g}-{n_i:04d}"
+        try:
+            (prob,) = sample_problems(model, 1, tilt_limit_deg=tilt, rng=rng, prefix=pid + "#")
+        except ValueError:
+            unsampled.append(pid)  # no orientation with a feasible grasp in 1000 draws
+            continue
+        problems.append(dataclasses.replace(prob, id=pid))
     V, F = model.mesh.vertices, model.mesh.faces
     rows: list[StudyRow] = []
     solved_plans: dict[str, list] = {p: [] for p in PLANNERS}
@@ -206,6 +212,28 @@ def run_batch(spec: str, tilt: float, settings: StudySettings) -> list[StudyRow]
                     sim_final_error_deg=None,
                 )
             )
+    for pid in unsampled:  # counted, never dropped: problems the study could not pose
+        for planner in PLANNERS:
+            rows.append(
+                StudyRow(
+                    name,
+                    float(tilt),
+                    pid,
+                    planner,
+                    "error",
+                    "sampling: no feasible start or goal state",
+                    0.0,
+                    0,
+                    0,
+                    0,
+                    0.0,
+                    0.0,
+                    None,
+                    "",
+                    None,
+                    None,
+                )
+            )
     if settings.sim_per_batch > 0:
         try:
             from .simulate import simulate_plan
@@ -220,7 +248,13 @@ def run_batch(spec: str, tilt: float, settings: StudySettings) -> list[StudyRow]
                 chosen = pick.choice(len(cands), size=min(settings.sim_per_batch, len(cands)), replace=False)
                 for i in sorted(chosen):
                     row_index, p = cands[i]
-                    r = simulate_plan(p, V, F)
+                    try:
+                        r = simulate_plan(p, V, F)
+                    except PivotplanError as exc:  # the replay could not run: a failure, said so
+                        rows[row_index] = _replace(
+                            rows[row_index], sim_ok=False, check_rules=f"sim: {exc}"[:200]
+                        )
+                        continue
                     rows[row_index] = _replace(
                         rows[row_index],
                         sim_ok=r.success,

@@ -205,6 +205,12 @@ def write_plots(summaries: list[Summary], out_dir: Path) -> list[Path]:
 
 def write_json_summary(summaries: list[Summary], path: Path, meta: dict) -> Path:
     """The summary as JSON (machine-readable twin of summary.md)."""
-    data = {"meta": meta, "summary": [s.__dict__ | {"solved_share": s.solved_share} for s in summaries]}
-    _atomic_write(Path(path), json.dumps(data, indent=1, default=float))
+
+    def clean(v):  # JSON has no NaN: a mean over no solved problem is null
+        return None if isinstance(v, float) and math.isnan(v) else v
+
+    rows = [
+        {k: clean(v) for k, v in (s.__dict__ | {"solved_share": s.solved_share}).items()} for s in summaries
+    ]
+    _atomic_write(Path(path), json.dumps({"meta": meta, "summary": rows}, indent=1, allow_nan=False))
     return Path(path)
