@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._files import atomic_output
 from .mechanics import pivot_plane
 from .planfile import HELD_MODES, Plan, PlanError
 from .rotations import matrix_from_quaternion, perpendicular, unit
@@ -149,8 +150,8 @@ def write_pivot_diagram(plan: Plan, vertices_obj: np.ndarray, k: int, out: str |
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
+    with atomic_output(out) as tmp:
+        fig.savefig(tmp, format="png")
     plt.close(fig)
     return out
 
@@ -225,8 +226,8 @@ def write_object_sheet(model, out: str | Path, *, max_faces: int = 4000, max_pla
         )
     fig.tight_layout()
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
+    with atomic_output(out) as tmp:
+        fig.savefig(tmp, format="png")
     plt.close(fig)
     return out
 
@@ -385,7 +386,7 @@ def write_grid_diagram(
     ax.set_title(f"grasp {plan.waypoints[k0].grasp}, waypoints {k0}-{gr['k_end']} (axis fixed)", fontsize=9)
     fig.tight_layout()
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
+    with atomic_output(out) as tmp:
+        fig.savefig(tmp, format="png")
     plt.close(fig)
     return out

@@ -110,9 +110,13 @@ def render_plan(
         for _ in range(int(fps)):
             renderer.update_scene(d, camera=cam)
             writer.append(draw_caption(renderer.render(), [*caption, "done"]))
+    except BaseException:
+        writer.abort()  # never leave a truncated animation under the real name
+        raise
+    else:
+        path = writer.close()
     finally:
         renderer.close()
-        path = writer.close()
     return path
 
 

@@ -666,6 +666,11 @@ def simulate_plan(
         except _Diverged as exc:
             diverged = str(exc)
         lost = bool(results) and results[-1].orientation_error_deg > 3.0 * max(s.topple_deg, 1.0)
+    except BaseException:
+        if writer is not None:  # never leave a truncated video under the real name
+            writer.abort()
+            writer = None
+        raise
     finally:
         if renderer is not None:
             renderer.close()

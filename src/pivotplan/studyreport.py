@@ -9,10 +9,9 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
+from ._files import atomic_output
 from .study import PAPER, PLANNERS, StudyRow, Summary
 
 __all__ = ["read_rows", "write_csv", "write_plots", "write_summary"]
@@ -21,12 +20,8 @@ LABEL = {"pivoting": "pivoting", "pick_and_place": "pick-and-place"}
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
-    with os.fdopen(fd, "w", newline="") as f:
-        f.write(text)
-    os.chmod(tmp, 0o644)  # mkstemp makes the file private; a plan is shared data
-    os.replace(tmp, path)
+    with atomic_output(path) as tmp:
+        tmp.write_text(text, newline="")
 
 
 def write_csv(rows: list[StudyRow], path: Path) -> Path:
@@ -197,7 +192,8 @@ def write_plots(summaries: list[Summary], out_dir: Path) -> list[Path]:
         ax.legend(fontsize=7)
         fig.tight_layout()
         path = out_dir / fname
-        fig.savefig(path)
+        with atomic_output(path) as tmp:
+            fig.savefig(tmp, format="png")
         plt.close(fig)
         paths.append(path)
     return paths

@@ -6,9 +6,12 @@ Used by the physics replay and the plan renderer; needs the ``sim`` extra
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
+
+from ._files import atomic_output
 
 __all__ = ["VIDEO_SUFFIXES", "FrameWriter", "draw_caption"]
 
@@ -64,7 +67,9 @@ class FrameWriter:
         suffix = self.path.suffix.lower()
         if suffix not in VIDEO_SUFFIXES:
             raise ValueError(f"video file {self.path} must end in .mp4 or .gif, not {suffix or 'nothing'}")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        # Frames go to a temporary file that replaces the target only when complete.
+        self._output = atomic_output(self.path)
+        self._tmp = self._output.__enter__()
         self._frames: list[np.ndarray] = []
         self._writer = None
         self.count = 0
@@ -72,7 +77,7 @@ class FrameWriter:
             import imageio.v2 as imageio
 
             self._writer = imageio.get_writer(
-                str(self.path), fps=self.fps, codec="libx264", quality=7, macro_block_size=8
+                str(self._tmp), format="FFMPEG", fps=self.fps, codec="libx264", quality=7, macro_block_size=8
             )
 
     def append(self, rgb: np.ndarray) -> None:
@@ -85,22 +90,41 @@ class FrameWriter:
 
     def close(self) -> Path:
         """Finish the file and return its path."""
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
-        elif self._frames:
-            from PIL import Image
+        try:
+            if self._writer is not None:
+                self._writer.close()
+                self._writer = None
+            elif self._frames:
+                from PIL import Image
 
-            images = [
-                Image.fromarray(f).quantize(colors=128, method=Image.Quantize.MEDIANCUT) for f in self._frames
-            ]
-            images[0].save(
-                self.path,
-                save_all=True,
-                append_images=images[1:],
-                duration=round(1000.0 / self.fps),
-                loop=0,
-                optimize=True,
-            )
-            self._frames = []
+                images = [
+                    Image.fromarray(f).quantize(
+                        colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+                    )
+                    for f in self._frames
+                ]
+                images[0].save(
+                    self._tmp,
+                    format="GIF",
+                    save_all=True,
+                    append_images=images[1:],
+                    duration=round(1000.0 / self.fps),
+                    loop=0,
+                    optimize=True,
+                )
+                self._frames = []
+        except BaseException as exc:
+            self._output.__exit__(type(exc), exc, exc.__traceback__)
+            raise
+        self._output.__exit__(None, None, None)
         return self.path
+
+    def abort(self) -> None:
+        """Drop the file: the target is left as it was."""
+        if self._writer is not None:
+            with contextlib.suppress(Exception):
+                self._writer.close()
+            self._writer = None
+        err = RuntimeError("aborted")
+        with contextlib.suppress(RuntimeError):
+            self._output.__exit__(RuntimeError, err, None)
