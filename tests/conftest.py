@@ -108,3 +108,21 @@ def box_pivot_plan(grasp_x_obj: float, grasp_z_obj: float, n: int = 40):
         (w,) * n,
     )
     return p, box, R, pos
+
+
+def solved_dexnet_plans(name: str, n: int, tilt_limit_deg: float, seed: int):
+    """Prepare ``dexnet:<name>`` (no cache) and plan ``n`` sampled problems; the solved ones.
+
+    Skips the test when the Dex-Net meshes are not there.
+    """
+    import pivotplan
+    from pivotplan.planner import PlanningContext, plan
+    from pivotplan.sampling import sample_problems
+
+    try:
+        m = pivotplan.prepare(f"dexnet:{name}", normalize=True, cache=False)
+    except pivotplan.PivotplanError as exc:
+        pytest.skip(str(exc))
+    ctx = PlanningContext(m)
+    probs = sample_problems(m, n, tilt_limit_deg=tilt_limit_deg, rng=np.random.default_rng(seed))
+    return m, [p for p in (plan(m, prob, context=ctx) for prob in probs) if p.solved]

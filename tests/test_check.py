@@ -5,30 +5,20 @@ import dataclasses
 import numpy as np
 import pytest
 
-import pivotplan
 from pivotplan.check import check_plan
 from pivotplan.planfile import PlanGrasp
-from pivotplan.planner import PlanningContext, plan
 from pivotplan.rotations import (
     matrix_from_axis_angle,
     matrix_from_quaternion,
     quaternion_from_matrix,
 )
-from pivotplan.sampling import sample_problems
+
+from .conftest import solved_dexnet_plans
 
 
 @pytest.fixture(scope="module")
 def mug_plans():
-    try:
-        m = pivotplan.prepare("dexnet:mug", normalize=True, cache=False)
-    except pivotplan.PivotplanError as exc:
-        pytest.skip(str(exc))
-    ctx = PlanningContext(m)
-    plans = []
-    for prob in sample_problems(m, 12, tilt_limit_deg=40, rng=np.random.default_rng(11)):
-        p = plan(m, prob, context=ctx)
-        if p.solved:
-            plans.append(p)
+    m, plans = solved_dexnet_plans("mug", 12, 40, 11)
     assert plans
     return m, plans
 

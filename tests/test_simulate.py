@@ -15,27 +15,16 @@ pytest.importorskip("mujoco")
 import pivotplan
 from pivotplan.check import check_plan
 from pivotplan.planfile import Plan, PlanError
-from pivotplan.planner import PlanningContext, plan
-from pivotplan.sampling import sample_problems
 from pivotplan.simulate import SimSettings, simulate_plan, solid_mass_properties
 
-from .conftest import box_pivot_plan
+from .conftest import box_pivot_plan, solved_dexnet_plans
 
 pytestmark = pytest.mark.sim
 
 
 @pytest.fixture(scope="module")
 def mug():
-    try:
-        m = pivotplan.prepare("dexnet:mug", normalize=True, cache=False)
-    except pivotplan.PivotplanError as exc:
-        pytest.skip(str(exc))
-    ctx = PlanningContext(m)
-    plans = []
-    for prob in sample_problems(m, 4, tilt_limit_deg=40, rng=np.random.default_rng(5)):
-        p = plan(m, prob, context=ctx)
-        if p.solved:
-            plans.append(p)
+    m, plans = solved_dexnet_plans("mug", 4, 40, 5)
     assert len(plans) >= 2
     return m, plans
 

@@ -8,23 +8,18 @@ import sys
 import numpy as np
 import pytest
 
-import pivotplan
-from pivotplan.planner import PlanningContext, plan
-from pivotplan.sampling import sample_problems
 from pivotplan.viewer import viewer_data, write_viewer_html
 
-from .conftest import needs_dexnet
+from .conftest import needs_dexnet, solved_dexnet_plans
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 @pytest.fixture(scope="module")
 def mug_plan():
-    m = pivotplan.prepare("dexnet:mug", normalize=True, cache=False)
-    ctx = PlanningContext(m)
-    for prob in sample_problems(m, 6, tilt_limit_deg=40, rng=np.random.default_rng(5)):
-        p = plan(m, prob, context=ctx)
-        if p.solved and any(w.mode == "free" for w in p.waypoints):
+    m, plans = solved_dexnet_plans("mug", 6, 40, 5)
+    for p in plans:
+        if any(w.mode == "free" for w in p.waypoints):
             return m, p
     pytest.skip("no solved plan with a regrasp among the sampled problems")
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ._files import atomic_output
-from .mechanics import pivot_plane
+from .mechanics import pivot_plane, slide_allowed
 from .planfile import HELD_MODES, Plan, PlanError
 from .rotations import matrix_from_quaternion, perpendicular, unit
 
@@ -54,6 +54,17 @@ class PivotPicture:
     friction: float
 
 
+def _save_png(fig, out: str | Path) -> Path:
+    """Write a matplotlib figure to ``out`` atomically and close it."""
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    with atomic_output(out) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+    return out
+
+
 def pivot_picture(plan: Plan, vertices_obj: np.ndarray, k: int) -> PivotPicture:
     """The pivoting plane of waypoint ``k`` (a held waypoint).
 
@@ -85,12 +96,7 @@ def pivot_picture(plan: Plan, vertices_obj: np.ndarray, k: int) -> PivotPicture:
     stable = bool(np.all((q_xy[0] - c_xy[0]) * (q_xy[0] - o_xy[:, 0]) > 0))
     mu = float(plan.settings.get("friction_table", 0.5))
     n = np.cross(axis, Ow - Qw)
-    slides = []
-    for sign in (1.0, -1.0):
-        v = sign * plane.x[:2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = (n[:, 2] - mu * (n[:, :2] @ v)) / n[:, 2]
-        slides.append(bool(np.all(ratio > 0)))
+    slides = [bool(slide_allowed(n[None], sign * plane.x[:2], mu)[0]) for sign in (1.0, -1.0)]
     return PivotPicture(to2(X), o_xy, c_xy, q_xy, stable, slides[0], slides[1], plane.s, mu)
 
 
@@ -149,11 +155,7 @@ def write_pivot_diagram(plan: Plan, vertices_obj: np.ndarray, k: int, out: str |
     ax.set_aspect("equal")
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    out = Path(out)
-    with atomic_output(out) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return out
+    return _save_png(fig, out)
 
 
 def write_object_sheet(model, out: str | Path, *, max_faces: int = 4000, max_placements: int = 8) -> Path:
@@ -225,11 +227,7 @@ def write_object_sheet(model, out: str | Path, *, max_faces: int = 4000, max_pla
             table=True,
         )
     fig.tight_layout()
-    out = Path(out)
-    with atomic_output(out) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return out
+    return _save_png(fig, out)
 
 
 def _rot(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -385,8 +383,4 @@ def write_grid_diagram(
     ax.set_ylabel("gripper angle about the grasp axis (deg)")
     ax.set_title(f"grasp {plan.waypoints[k0].grasp}, waypoints {k0}-{gr['k_end']} (axis fixed)", fontsize=9)
     fig.tight_layout()
-    out = Path(out)
-    with atomic_output(out) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return out
+    return _save_png(fig, out)
