@@ -226,3 +226,35 @@ def test_a_held_waypoint_without_a_grasp_is_refused(mug, tmp_path):
     assert main(["simulate", str(f)]) == 2
     with pytest.raises(PlanError, match="must name its grasp"):
         Plan.load(f)
+
+
+
+def test_a_released_object_rests_on_each_of_its_placements():
+    # The Dex-Net nozzle on each stable placement, free, while the open gripper moves
+    # above it for several seconds. Its round base has dozens of hull corners; with
+    # the few contacts of MuJoCo's mesh-plane routine it rocked and turned about
+    # 0.1 deg/s by itself. Every hull corner is a contact now, and it must lie still.
+    import pivotplan
+    from pivotplan.planfile import PlanStatus, Waypoint
+    from pivotplan.rotations import quaternion_from_matrix
+
+    try:
+        m = pivotplan.prepare("dexnet:nozzle", normalize=True, cache=False)
+    except pivotplan.PivotplanError as exc:
+        pytest.skip(str(exc))
+    q_g = quaternion_from_matrix(np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]))
+    settings = {
+        "tilt_limit_deg": 40.0,
+        "friction_table": 0.5,
+        "workspace_min": [-2, -2, 0],
+        "workspace_max": [2, 2, 2],
+    }
+    for pl in m.placements:
+        above = [np.array([x, 0.0, 1.5]) for x in (-0.3, 0.3, -0.3)]
+        wps = tuple(Waypoint("free", None, pl.position, pl.quat_wxyz, g, q_g) for g in above)
+        obj = {"mesh": "nozzle", "com": m.mesh.com.tolist()}
+        p = Plan("pivoting", PlanStatus.SOLVED, None, {}, obj, settings, {}, wps)
+        r = simulate_plan(p, m.mesh.vertices, m.mesh.faces)
+        assert r.sim_time_s > 8.0
+        assert r.final_orientation_error_deg < 0.02, pl
+        assert r.final_position_error < 1e-3 * r.size, pl

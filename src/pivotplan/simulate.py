@@ -6,7 +6,9 @@ The scene (world frame of PLAN_FORMAT.md: table top z = 0, gravity -z):
 - the object, a free body in the object frame, with mass and inertia of a uniform
   solid (``density``), colliding with the table through the convex hull of the
   ORIGINAL mesh (the real mesh is drawn, not collided: only the table touches the
-  object, and a convex object touches a plane only on its hull);
+  object, and a convex object touches a plane only on its hull). The hull meets the
+  table at its vertices, one tiny sphere each, so that a face resting on the table
+  has every corner as a contact;
 - the gripper: a mocap body ``wrist`` driven along the plan's gripper poses, and a
   child body ``hand`` on a slide joint along world z. The slide is locked except in
   ``roll``, where a constant downward force keeps the object pressed on the table,
@@ -350,6 +352,18 @@ def _build_scene(
         for i in range(n_boxes)
     )
     pad_r = 0.012 * size
+    # The object meets the table through its convex hull. A convex polytope touches a
+    # plane at its vertices (an edge or a face is spanned by its corner contacts), so
+    # every hull vertex gets a tiny sphere: resting on a face gives all of its corners
+    # as contacts. MuJoCo's mesh-plane routine keeps only a few of them, and a body on a
+    # many-sided face (a round base) then rocks and creeps in yaw on its own, about
+    # 0.1 deg/s on the Dex-Net nozzle, which the next grasp turns into a plan error.
+    r_vertex = 1e-4 * size
+    contact_geoms = "\n".join(
+        f'<geom type="sphere" size="{r_vertex:.6g}" pos="{_floats(v)}" friction="{mu:.6g} 0 0" '
+        f'condim="3" solref="{ref}" group="4" rgba="0 0 0 0"/>'
+        for v in hull_v
+    )
     xml = f"""
 <mujoco model="pivotplan-replay">
   <compiler inertiafromgeom="false" angle="radian"/>
@@ -373,8 +387,9 @@ def _build_scene(
       <freejoint name="object"/>
       <inertial pos="{_floats(com)}" quat="{_floats(principal_quat)}" mass="{mass:.9g}"
                 diaginertia="{_floats(evals)}"/>
-      <geom name="object_hull" type="mesh" mesh="hull" friction="{mu:.6g} 0 0" condim="3"
-            solref="{ref}" group="3" rgba="0.8 0.8 0.8 0.3"/>
+      {contact_geoms}
+      <geom name="object_hull" type="mesh" mesh="hull" contype="0" conaffinity="0" group="3"
+            rgba="0.8 0.8 0.8 0.3"/>
       <geom name="object_visual" type="mesh" mesh="visual" contype="0" conaffinity="0"
             rgba="0.85 0.75 0.45 1"/>
     </body>
