@@ -228,7 +228,6 @@ def test_a_held_waypoint_without_a_grasp_is_refused(mug, tmp_path):
         Plan.load(f)
 
 
-
 def test_a_released_object_rests_on_each_of_its_placements():
     # The Dex-Net nozzle on each stable placement, free, while the open gripper moves
     # above it for several seconds. Its round base has dozens of hull corners; with
