@@ -54,6 +54,8 @@ def test_options_change_the_model(box_file, capsys):
         (["prepare", "BOX", "--hausdorff", "lots"], "--hausdorff"),
         (["prepare", "BOX", "--gripper", "/no/gripper.json"], "--gripper"),
         (["prepare", "BOX", "--com", "5,5,5"], "outside the object's convex hull"),
+        (["plan", "BOX", "--random", "--lever-margin", "-0.01"], "--lever-margin"),
+        (["plan", "BOX", "--random", "--com-margin", "nan"], "--com-margin"),
     ],
 )
 def test_bad_input_gives_a_message_and_non_zero_exit(box_file, capsys, argv, message):
@@ -131,6 +133,14 @@ def test_problems_then_plan_with_json_lines(box_file, tmp_path, capsys):
     for a, b in zip(*strip, strict=True):
         a["stats"].pop("planning_ms"), b["stats"].pop("planning_ms")
         assert a == b
+
+
+def test_margins_reach_the_plan_file(box_file, tmp_path):
+    args = ["plan", str(box_file), "--random", "--seed", "1", "--out-dir", str(tmp_path)]
+    assert main([*args, "--com-margin", "0.002", "--lever-margin", "0.003"]) == 0
+    (f,) = tmp_path.glob("*.json")
+    settings = json.loads(f.read_text())["settings"]
+    assert settings["com_margin"] == 0.002 and settings["lever_margin"] == 0.003
 
 
 def test_single_random_problem_is_narrated(box_file, tmp_path, capsys):

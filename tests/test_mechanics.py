@@ -27,6 +27,23 @@ def test_theorem1_robust_to_the_contact_set_and_margins():
     assert not stable_pivot(np.array([1.2]), c, _contact(-0.1, 0.1), grasp_margin=0.25)[0]
 
 
+def test_lever_margin_keeps_the_contact_away_from_under_the_axis():
+    # O at x = 0, C at x = 1. Q = -0.05 is 0.05 from O: enough for a lever of 0.04,
+    # not for 0.06. The margin bounds the table's normal force W |Q - C| / |Q - O|:
+    # here 21 W at a lever of 0.05.
+    c = np.array([1.0])
+    o = _contact(0.0, 0.0)
+    assert stable_pivot(np.array([-0.05]), c, o, lever_margin=0.04)[0]
+    assert not stable_pivot(np.array([-0.05]), c, o, lever_margin=0.06)[0]
+    # It concerns the contact only: Q = 1.2 beyond C keeps a lever of 1.2 to O, so a
+    # lever margin of 0.5 passes where a grasp margin of 0.25 (C too) does not.
+    assert stable_pivot(np.array([1.2]), c, o, lever_margin=0.5)[0]
+    assert not stable_pivot(np.array([1.2]), c, o, grasp_margin=0.25)[0]
+    # With the contact set [1.1, 1.15] beyond C, Q = 1.2 is 0.05 from its far end.
+    assert stable_pivot(np.array([1.2]), c, _contact(1.1, 1.15), lever_margin=0.04)[0]
+    assert not stable_pivot(np.array([1.2]), c, _contact(1.1, 1.15), lever_margin=0.06)[0]
+
+
 def test_pivot_plane_of_a_horizontal_axis():
     plane = pivot_plane(np.array([1.0, 0, 0]))
     assert plane.s == pytest.approx(1.0)

@@ -14,7 +14,7 @@ from pivotplan.problem import GraspState, Problem, problem_from_dict
 from pivotplan.rotations import matrix_from_axis_angle, quaternion_from_matrix
 from pivotplan.sampling import feasible_configurations, sample_problems
 
-from .conftest import needs_dexnet
+from .conftest import needs_dexnet, solved_dexnet_plans
 
 
 @pytest.fixture(scope="module")
@@ -185,3 +185,39 @@ def test_robustness_switch_is_recorded(mug):
     prob = sample_problems(mug, 1, tilt_limit_deg=40, rng=np.random.default_rng(3))[0]
     p = plan(mug, prob, settings=PlannerSettings(robust=False))
     assert p.settings["robust"] is False
+
+
+def _least_contact_lever(plans, vertices, D):
+    """Smallest horizontal distance, in the pivot plane, from the grasp axis to the
+    real mesh's lowest point over every pivot waypoint of ``plans``, in diagonals."""
+    from pivotplan.rotations import matrix_from_quaternion
+
+    least = np.inf
+    for p in plans:
+        for w in p.waypoints:
+            if w.mode != "pivot":
+                continue
+            V_w = vertices @ matrix_from_quaternion(w.object_quat_wxyz).T + w.object_pos
+            axis = matrix_from_quaternion(w.gripper_quat_wxyz)[:, 0]
+            x_p = np.cross(axis, [0.0, 0.0, 1.0])
+            x_p /= np.linalg.norm(x_p)
+            low = V_w[:, 2] <= V_w[:, 2].min() + 1e-9 * D
+            least = min(least, float(np.abs((V_w[low] - w.gripper_pos) @ x_p).min()) / D)
+    return least
+
+
+def test_lever_margin_keeps_the_contact_away_from_under_the_axis():
+    # On the Dex-Net endstop holder, condition (3) alone runs pivots until the real
+    # contact is a few 0.01% of the diagonal from under the grasp axis (the table force
+    # grows as 1/lever, and in physics the object can swing past the plan). A lever
+    # margin of 2% of D must hold on the ORIGINAL mesh at every pivot waypoint.
+    m, bare = solved_dexnet_plans("endstop_holder", 10, 40.0, 1)
+    D = m.mesh.diagonal
+    assert bare and bare[0].settings["lever_margin"] == 0.0
+    assert _least_contact_lever(bare, m.mesh.vertices, D) < 0.005
+    ctx = PlanningContext(m, PlannerSettings(lever_margin=0.02 * D))
+    probs = sample_problems(m, 10, tilt_limit_deg=40.0, rng=np.random.default_rng(1))
+    plans = [p for p in (plan(m, pr, context=ctx) for pr in probs) if p.solved]
+    assert len(plans) >= 5
+    assert plans[0].settings["lever_margin"] == pytest.approx(0.02 * D)
+    assert _least_contact_lever(plans, m.mesh.vertices, D) >= 0.0199

@@ -184,6 +184,7 @@ def _fill_column(
     com,
     com_margin,
     grasp_margin,
+    lever_margin,
     band,
     low_off,
     free_table,
@@ -249,8 +250,8 @@ def _fill_column(
         for a in range(3):
             q_x += plane_x[a] * (Rj[a, 0] * center[0] + Rj[a, 1] * center[1] + Rj[a, 2] * center[2])
             c_x += plane_x[a] * (Rj[a, 0] * com[0] + Rj[a, 1] * com[1] + Rj[a, 2] * com[2])
-        st = (q_x - grasp_margin > max(c_x + com_margin, x_hi)) or (
-            q_x + grasp_margin < min(c_x - com_margin, x_lo)
+        st = (q_x - grasp_margin > max(c_x + com_margin, x_hi + lever_margin)) or (
+            q_x + grasp_margin < min(c_x - com_margin, x_lo - lever_margin)
         )
     stable[j] = st
     goal_set = goal_cells.shape[0] > 0
@@ -298,6 +299,7 @@ def grid_search(
     com,
     com_margin,
     grasp_margin,
+    lever_margin,
     band,
     low_off,
     free_table,
@@ -385,6 +387,7 @@ def grid_search(
         com,
         com_margin,
         grasp_margin,
+        lever_margin,
         band,
         low_off,
         free_table,

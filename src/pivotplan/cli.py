@@ -338,6 +338,16 @@ def _positive(text: str) -> float:
     return v
 
 
+def _length(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a length in metres, got {text!r}") from None
+    if not (v >= 0 and np.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"expected a finite length >= 0 (metres), got {v:g}")
+    return v
+
+
 def cmd_problems(args) -> int:
     from .problem import ProblemError
     from .sampling import sample_problems
@@ -373,6 +383,9 @@ def _planner_settings(args):
         kw["workspace_min"] = args.workspace_min
     if args.workspace_max is not None:
         kw["workspace_max"] = args.workspace_max
+    kw["com_margin"] = args.com_margin
+    if args.lever_margin is not None:
+        kw["lever_margin"] = args.lever_margin
     if not args.friction > 0:
         raise SettingsError("--friction must be > 0")
     return PlannerSettings(**kw)
@@ -578,6 +591,19 @@ def _planning_options(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--workspace-min", type=_parse_vec3, help="workspace box corner x,y,z (m)")
     g.add_argument("--workspace-max", type=_parse_vec3, help="workspace box corner x,y,z (m)")
+    g.add_argument(
+        "--com-margin",
+        type=_length,
+        default=None,
+        help="uncertainty of the centre of mass, m (default 1%% of the object's diagonal)",
+    )
+    g.add_argument(
+        "--lever-margin",
+        type=_length,
+        default=None,
+        help="least horizontal distance between grasp axis and table contact while pivoting, m "
+        "(default 0; 2%% of the object's diagonal trades a little coverage for margin)",
+    )
 
 
 def _plan_files(target: Path) -> list[Path]:

@@ -161,6 +161,7 @@ def stable_pivot(
     *,
     com_margin: float = 0.0,
     grasp_margin: float = 0.0,
+    lever_margin: float = 0.0,
 ) -> np.ndarray:
     """Condition (3) for every possible contact, centre of mass and grasp point.
 
@@ -171,15 +172,20 @@ def stable_pivot(
     contacts : ContactSet
     com_margin, grasp_margin : float
         Uncertainty radii of the centre of mass and the grasp position, metres.
+    lever_margin : float
+        Smallest horizontal distance between the grasp axis and any contact, metres.
+        As it goes to zero the table's normal force, ``W |Q_x - C_x| / |Q_x - O_x|``,
+        grows without bound, and a height error dz of the axis turns the object by
+        ``dz / |Q_x - O_x|`` about it: the table no longer holds the angle.
 
     Returns
     -------
     (k,) bool
         True where Q lies strictly on one side of both O and C, for all O, C, Q in
-        their sets: ``Q_x > max(C_x, O_x)`` or ``Q_x < min(C_x, O_x)``.
+        their sets: ``Q_x > max(C_x, O_x + lever)`` or ``Q_x < min(C_x, O_x - lever)``.
     """
-    right = q_x - grasp_margin > np.maximum(c_x + com_margin, contacts.x_hi)
-    left = q_x + grasp_margin < np.minimum(c_x - com_margin, contacts.x_lo)
+    right = q_x - grasp_margin > np.maximum(c_x + com_margin, contacts.x_hi + lever_margin)
+    left = q_x + grasp_margin < np.minimum(c_x - com_margin, contacts.x_lo - lever_margin)
     return right | left
 
 

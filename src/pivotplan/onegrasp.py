@@ -136,6 +136,7 @@ class Limits:
     robust: bool
     com_margin: float
     grasp_margin: float
+    lever_margin: float
     min_gravity_share: float
     max_turn_deg: int
 
@@ -323,6 +324,7 @@ def plan_pivoting(
             ctx.com,
             float(lim.com_margin),
             float(lim.grasp_margin),
+            float(lim.lever_margin),
             band,
             low_off,
             free_table,

@@ -67,6 +67,15 @@ class PlannerSettings:
         the centre of mass passes and the object swings in physics).
     grasp_margin : float
         Uncertainty of the grasp position, metres.
+    lever_margin : float
+        Smallest horizontal distance, in the pivot plane, between the grasp axis and
+        any possible contact while pivoting, metres (default 0: condition (3) only).
+        Condition (3) alone lets a pivot run until the contact is right under the
+        axis. There the table's normal force, ``W |Q_x - C_x| / |Q_x - O_x|``, grows
+        without bound and a height error dz of the axis turns the object by
+        ``dz / |Q_x - O_x|``: in physics the object can swing past the plan. On the
+        Dex-Net study 2% of D removed one of two replay failures in 247 plans and
+        cost 5-10% of the problems solved at tilt limits of 10-20 degrees (README).
     table_clearance : float
         Gap the gripper boxes keep above the table, metres.
     lift_clearance : float or None
@@ -91,6 +100,7 @@ class PlannerSettings:
     robust: bool = True
     com_margin: float | None = None
     grasp_margin: float = 0.0
+    lever_margin: float = 0.0
     table_clearance: float = 0.0
     lift_clearance: float | None = None
     slide_step: float | None = None
@@ -116,6 +126,17 @@ class PlannerSettings:
                     f"the workspace box is empty: workspace_min {lo.tolist()} must be below "
                     f"workspace_max {hi.tolist()} in x, y and z"
                 )
+        for name in (
+            "com_margin",
+            "grasp_margin",
+            "lever_margin",
+            "table_clearance",
+            "lift_clearance",
+            "slide_step",
+        ):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value >= 0):
+                raise SettingsError(f"{name} must be a finite length >= 0 (metres), got {value!r}")
         if self.max_attempts < 1 or self.angle_candidates < 1 or self.max_turn_deg < 1:
             raise SettingsError("max_attempts, angle_candidates and max_turn_deg must be >= 1")
 
@@ -144,6 +165,7 @@ class PlanningContext:
         self.workspace_max = np.array(s.workspace_max if s.workspace_max is not None else (D, D, 2 * D))
         self.lift_clearance = s.lift_clearance if s.lift_clearance is not None else 0.02 * D
         self.com_margin = s.com_margin if s.com_margin is not None else 0.01 * D
+        self.lever_margin = float(s.lever_margin)
         self.slide_step = s.slide_step if s.slide_step is not None else 0.01 * D
         self._frames: dict = {}
         self._adhoc: list[GraspFrame] = []
@@ -289,6 +311,7 @@ class PlanningContext:
             robust=s.robust,
             com_margin=self.com_margin,
             grasp_margin=s.grasp_margin,
+            lever_margin=self.lever_margin,
             min_gravity_share=s.min_gravity_share,
             max_turn_deg=int(s.max_turn_deg),
         )
@@ -334,6 +357,7 @@ def _warm_up() -> None:
             True,
             v3,
             np.zeros(3),
+            0.0,
             0.0,
             0.0,
             np.ones(3, dtype=bool),
@@ -762,6 +786,7 @@ def _build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments
             "workspace_max": ctx.workspace_max.tolist(),
             "robust": s.robust,
             "com_margin": float(ctx.com_margin),
+            "lever_margin": float(ctx.lever_margin),
         },
         grasps=grasps,
         waypoints=tuple(waypoints) if status is PlanStatus.SOLVED else (),
