@@ -257,3 +257,22 @@ def test_a_released_object_rests_on_each_of_its_placements():
         assert r.sim_time_s > 8.0
         assert r.final_orientation_error_deg < 0.02, pl
         assert r.final_position_error < 1e-3 * r.size, pl
+
+
+def test_the_hand_leaves_compliant_rolling_without_a_jerk():
+    # The box of the Theorem 1 test, rolled with the wrist commanded 5 mm below where the
+    # welded box lets it go (the compliant slide takes the 5 mm up), then pivoted there.
+    # Back under position control the hand must return to the command gradually; a lock
+    # straight to the command moved it 5 mm in a few milliseconds, which threw the
+    # freshly hinged box 2.8 deg at once and 9 deg by the end.
+    import dataclasses
+
+    p, box, _, _ = box_pivot_plan(0.15, 0.02, 40)
+    w = p.waypoints[0]
+    low = dataclasses.replace(w, gripper_pos=w.gripper_pos - np.array([0.0, 0.0, 0.005]))
+    roll = [dataclasses.replace(w, mode="roll")] + [dataclasses.replace(low, mode="roll")] * 19
+    pivot = [dataclasses.replace(low, mode="pivot")] * 20
+    r = simulate_plan(dataclasses.replace(p, waypoints=tuple(roll + pivot)), box.vertices, box.faces)
+    assert r.waypoints[20].mode == "pivot"
+    assert r.waypoints[20].orientation_error_deg < 0.5
+    assert r.final_orientation_error_deg < 5.0 and r.success, r.reasons

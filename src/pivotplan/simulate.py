@@ -12,7 +12,9 @@ The scene (world frame of PLAN_FORMAT.md: table top z = 0, gravity -z):
 - the gripper: a mocap body ``wrist`` driven along the plan's gripper poses, and a
   child body ``hand`` on a slide joint along world z. The slide is locked except in
   ``roll``, where a constant downward force keeps the object pressed on the table,
-  as the paper's robot does with force control in z (compliant rolling).
+  as the paper's robot does with force control in z (compliant rolling). Locked
+  again, the slide keeps the height compliance gave it and returns to the plan's
+  gripper pose at 1% of the object's size per second.
 
 Grasp modes are equality constraints switched at run time: ``pivot`` joins hand and
 object with two point (connect) constraints at the two contacts (a hinge about the
@@ -477,6 +479,9 @@ class _Replay:
         self.next_frame = 0.0
         self.caption = ""
         self.k = 0  # the waypoint being reached
+        # How far per step a locked slide returns to the plan's height: 1% of the
+        # object's size per second, slow next to the motions (10% of it per second).
+        self.slide_return = 0.01 * scene.size * s.timestep
 
     # -- poses ---------------------------------------------------------------
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
@@ -540,6 +545,12 @@ class _Replay:
             d.eq_active[sc.eq_lock] = 0
             d.qfrc_applied[sc.press_dof] = -self.s.press_weight * sc.mass * abs(m.opt.gravity[2])
         else:
+            # Back under position control the hand keeps the height compliance gave it
+            # and returns to the plan's gripper pose gradually (see ``step``): locking
+            # the slide straight to 0 jerked the hand by millimetres within the
+            # constraint's few milliseconds, and a fresh hinge threw the object up.
+            if not d.eq_active[sc.eq_lock]:
+                m.eq_data[sc.eq_lock, 0] = d.qpos[sc.press_qadr]
             d.eq_active[sc.eq_lock] = 1
             d.qfrc_applied[sc.press_dof] = 0.0
         self.show_grasp(gid, mode)
@@ -547,7 +558,11 @@ class _Replay:
 
     # -- stepping ------------------------------------------------------------
     def step(self, n: int) -> None:
+        lock = self.sc.eq_lock
         for _ in range(n):
+            offset = self.m.eq_data[lock, 0]
+            if offset != 0.0 and self.d.eq_active[lock]:
+                self.m.eq_data[lock, 0] = math.copysign(max(abs(offset) - self.slide_return, 0.0), offset)
             mujoco.mj_step(self.m, self.d)
             if self.frame_sink is not None and self.d.time >= self.next_frame:
                 self.frame_sink(self, self.caption)
