@@ -328,24 +328,24 @@ def _tilt(text: str) -> float:
     return v
 
 
-def _positive(text: str) -> float:
+def _finite(text: str, *, what: str, zero_ok: bool) -> float:
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (v > 0 and np.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {v:g}")
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    if not (np.isfinite(v) and (v >= 0 if zero_ok else v > 0)):
+        raise argparse.ArgumentTypeError(
+            f"expected {what}, finite and {'>=' if zero_ok else '>'} 0, got {v:g}"
+        )
     return v
+
+
+def _positive(text: str) -> float:
+    return _finite(text, what="a number", zero_ok=False)
 
 
 def _length(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a length in metres, got {text!r}") from None
-    if not (v >= 0 and np.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"expected a finite length >= 0 (metres), got {v:g}")
-    return v
+    return _finite(text, what="a length in metres", zero_ok=True)
 
 
 def cmd_problems(args) -> int:
@@ -602,7 +602,7 @@ def _planning_options(p: argparse.ArgumentParser) -> None:
         type=_length,
         default=None,
         help="least horizontal distance between grasp axis and table contact while pivoting, m "
-        "(default 0; 2%% of the object's diagonal trades a little coverage for margin)",
+        "(default 0; 2%% of the object's diagonal costs 5-10%% of the problems at tilt 10-20)",
     )
 
 

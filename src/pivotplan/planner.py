@@ -74,8 +74,9 @@ class PlannerSettings:
         axis. There the table's normal force, ``W |Q_x - C_x| / |Q_x - O_x|``, grows
         without bound and a height error dz of the axis turns the object by
         ``dz / |Q_x - O_x|``: in physics the object can swing past the plan. On the
-        Dex-Net study 2% of D removed one of two replay failures in 247 plans and
-        cost 5-10% of the problems solved at tilt limits of 10-20 degrees (README).
+        Dex-Net validity study 2% of D left 1 replay failure in 242 plans (0: 2 in
+        247) and cost 5-10% of the problems solved at tilt limits of 10-20 degrees
+        (README).
     table_clearance : float
         Gap the gripper boxes keep above the table, metres.
     lift_clearance : float or None
