@@ -185,6 +185,7 @@ def _fill_column(
     com_margin,
     grasp_margin,
     lever_margin,
+    tie,
     band,
     low_off,
     free_table,
@@ -217,8 +218,9 @@ def _fill_column(
     st = False
     if gravity_ok:
         # The contact set of mechanics.contact_sets: the slice of P^ below zmin + d_H
-        # (vertices and edge crossings), grown by d_H; non-robust: the lowest vertices.
-        level = zmin + (hausdorff if robust else 1e-9 * (1.0 + abs(zmin)))
+        # + tie (vertices and edge crossings), grown by d_H; non-robust: the vertices
+        # within tie of the lowest.
+        level = zmin + (hausdorff if robust else 0.0) + tie + 1e-12 * (1.0 + abs(zmin))
         r = hausdorff if robust else 0.0
         x_lo = _INF
         x_hi = -_INF
@@ -307,6 +309,7 @@ def grid_search(
     base,
     row_lo,
     edges,
+    tie,
 ):
     """Least-gripper-rotation path on the grid, one direction of object rotation.
 
@@ -349,6 +352,9 @@ def grid_search(
     bound : float
         Cost of the best path found so far (prunes).
     row0 : int
+    tie : float
+        Height band of the contact set above the lowest point, metres (see
+        ``mechanics.CONTACT_TIE_FRACTION``).
 
     Returns
     -------
@@ -388,6 +394,7 @@ def grid_search(
         com_margin,
         grasp_margin,
         lever_margin,
+        tie,
         band,
         low_off,
         free_table,

@@ -33,11 +33,39 @@ class Placed:
     reason: str | None = None
 
 
-def _lowest(R: np.ndarray, hull: np.ndarray):
-    """Lowest hull vertex (object frame) and its world z offset, for rotations (n, 3, 3)."""
+def _pivot_vertices(R: np.ndarray, hull: np.ndarray, tie: float):
+    """The hull vertex each motion turns about, and each state's lowest height.
+
+    The motion from state k to k + 1 turns the object about a point that touches the
+    table at k and stays lowest at k + 1: of the vertices within ``tie`` of the lowest
+    at k (a face or an edge on the table has several, equal up to rounding), the one
+    lowest at k + 1. Taking the lowest vertex at k alone lets rounding pick a corner
+    that lifts off, and the corner that stays would be dragged across the table.
+
+    Parameters
+    ----------
+    R : (n, 3, 3) float
+        Object-to-world rotations.
+    hull : (v, 3) float
+        Hull vertices, object frame.
+    tie : float
+        Height band, metres, within which vertices count as resting on the table.
+
+    Returns
+    -------
+    contact : (n, 3) float
+        Object-frame vertex the motion leaving state k turns about (the last state:
+        its lowest vertex).
+    z_off : (n,) float
+        World z of the lowest vertex relative to the object origin.
+    """
     z = R[:, 2, :] @ hull.T  # (n, v)
+    z_off = z.min(axis=1)
     k = np.argmin(z, axis=1)
-    return hull[k], z[np.arange(len(R)), k]
+    if len(R) > 1:
+        touching = z[:-1] <= z_off[:-1, None] + tie + 1e-12 * (1.0 + np.abs(z_off[:-1, None]))
+        k[:-1] = np.argmin(np.where(touching, z[1:], np.inf), axis=1)
+    return hull[k], z_off
 
 
 def place_on_table(
@@ -53,6 +81,7 @@ def place_on_table(
     hausdorff: float,
     robust: bool,
     slide_step: float,
+    tie: float = 0.0,
 ) -> Placed:
     """Object and gripper positions for pivot/roll states resting on the table.
 
@@ -65,10 +94,15 @@ def place_on_table(
         Gripper xy at state 0.
     slide_step : float
         Largest gripper move towards the workspace centre per sliding state, metres.
+    tie : float
+        Height band within which points count as touching the table, metres.
     """
     hull = ctx.hull_vertices
     n = len(R_obj)
-    contact, z_off = _lowest(R_obj, hull)
+    # Which corner a motion turns about is a question of rounding only (a face on the
+    # table): a band far below the checker's 1e-6 D, so that the corner taken is one the
+    # checker also sees on the table. The stability tests use the wide ``tie``.
+    contact, z_off = _pivot_vertices(R_obj, hull, 1e-9 * float(ctx.diagonal))
     t = np.zeros((n, 3))
     m = gf.center
     t[0, :2] = start_xy - (R_obj[0] @ m)[:2]
@@ -89,7 +123,7 @@ def place_on_table(
             sel = idx[group.ravel() == gid]
             plane = pivot_plane(R_obj[sel[0]] @ gf.x_obj)
             verts = ctx.simplified_vertices @ R_obj[sel].transpose(0, 2, 1)
-            cs = contact_sets(verts, plane, hausdorff, edges=ctx.simplified_edges, robust=robust)
+            cs = contact_sets(verts, plane, hausdorff, edges=ctx.simplified_edges, robust=robust, tie=tie)
             q = R_obj[sel] @ m
             # Theorem 2 in 3D: the direction of each slide is tested as it is taken.
             jam[sel + 1] = jam_vectors(q @ plane.x, q @ plane.y, cs, plane, R_obj[sel[0]] @ gf.x_obj)

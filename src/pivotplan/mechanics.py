@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "CONTACT_TIE_FRACTION",
     "ContactSet",
     "PivotPlane",
     "contact_sets",
@@ -33,6 +34,14 @@ __all__ = [
 ]
 
 _Z = np.array([0.0, 0.0, 1.0])
+
+# Points within this share of the object's diagonal of the lowest one touch the table
+# too (a face or an edge resting on it). The floating-point heights of a face's corners
+# differ by rounding, so without a band a face on the table reads as one vertex, and a
+# face straddling the grasp axis passes condition (3). The checker counts points within
+# 1e-6 D as touching; the planner's band is ten times wider, so whatever the checker
+# sees on the table the planner has already tested.
+CONTACT_TIE_FRACTION = 1e-5
 
 
 @dataclass(frozen=True)
@@ -91,6 +100,7 @@ def contact_sets(
     *,
     edges: np.ndarray | None = None,
     robust: bool = True,
+    tie: float = 0.0,
 ) -> ContactSet:
     """Possible contacts of the real object with the table, for many poses (Theorem 3).
 
@@ -112,15 +122,20 @@ def contact_sets(
     edges : (e, 2) int, optional
         Edges of P^ (vertex index pairs); needed when ``robust``.
     robust : bool
-        False uses the lowest vertices of P^ only (within a numerical tolerance), the
-        non-robust planner of the paper, for comparison.
+        False uses the lowest vertices of P^ only (within ``tie``), the non-robust
+        planner of the paper, for comparison.
+    tie : float
+        Height band, metres, within which points count as touching the table as well
+        as the lowest one (``CONTACT_TIE_FRACTION`` of the object's diagonal in the
+        planner): a face or an edge on the table is all contact, whatever rounding
+        says about which of its corners is lowest.
     """
     z = vertices_world[..., 2]
     a = z.min(axis=1, keepdims=True)
     px = vertices_world @ plane.x
     py = vertices_world @ plane.y
     if not robust or edges is None or len(edges) == 0:
-        band = hausdorff if robust else 1e-9 * (1.0 + np.abs(a))
+        band = (hausdorff if robust else 0.0) + max(tie, 0.0) + 1e-12 * (1.0 + np.abs(a))
         low = z <= a + band
         r = hausdorff if robust else 0.0
         x_lo = np.where(low, px, np.inf).min(axis=1) - r
@@ -128,7 +143,7 @@ def contact_sets(
         y_lo = np.where(low, py, np.inf).min(axis=1) - r
         y_hi = np.where(low, py, -np.inf).max(axis=1) + r
         return ContactSet(x_lo, x_hi, y_lo, y_hi)
-    level = a + hausdorff
+    level = a + hausdorff + max(tie, 0.0)
     low = z <= level
     x_lo = np.where(low, px, np.inf).min(axis=1)
     x_hi = np.where(low, px, -np.inf).max(axis=1)

@@ -139,6 +139,7 @@ class Limits:
     lever_margin: float
     min_gravity_share: float
     max_turn_deg: int
+    contact_tie: float = 0.0  # metres: points this close to the lowest also touch
 
 
 def tilt_of(R_grp: np.ndarray) -> np.ndarray:
@@ -332,6 +333,7 @@ def plan_pivoting(
             int(base),
             int(lo),
             ctx.simplified_edges,
+            float(lim.contact_tie),
         )
         reached += n_reached
         code2 = code or code2

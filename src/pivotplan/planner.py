@@ -24,7 +24,7 @@ from ._gridsearch import yaw_towards
 from .cartesian import place_carry, place_on_table
 from .errors import SettingsError
 from .grasps import GraspSet
-from .mechanics import hull_edges
+from .mechanics import CONTACT_TIE_FRACTION, hull_edges
 from .onegrasp import (
     GraspFrame,
     Limits,
@@ -315,6 +315,7 @@ class PlanningContext:
             lever_margin=self.lever_margin,
             min_gravity_share=s.min_gravity_share,
             max_turn_deg=int(s.max_turn_deg),
+            contact_tie=CONTACT_TIE_FRACTION * float(self.diagonal),
         )
 
 
@@ -368,6 +369,7 @@ def _warm_up() -> None:
             0,
             179,
             np.zeros((1, 2), dtype=np.int64),
+            0.0,
         )
     integrate_positions(
         np.stack([eye, eye]),
@@ -726,6 +728,7 @@ def _place(ctx, gf, res, state, planner, lim):
         hausdorff=lim.hausdorff,
         robust=lim.robust,
         slide_step=ctx.slide_step,
+        tie=lim.contact_tie,
     )
     if placed.reason:
         return placed.reason
