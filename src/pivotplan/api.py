@@ -12,14 +12,22 @@ from .errors import SettingsError
 from .grasps import GraspSettings
 from .gripper import Gripper
 from .mesh import MeshSettings, load_mesh
-from .model import ModelSettings, ObjectModel, Progress, build_model
+from .model import (
+    ModelSettings,
+    ObjectModel,
+    Progress,
+    build_model,
+    gripper_size_warning,
+    require_usable_grasps,
+)
 from .objects import resolve_object
 
 __all__ = ["ModelWarning", "PrepareReport", "prepare", "prepare_with_report"]
 
 
 class ModelWarning(UserWarning):
-    """A mesh was repaired or approximated, or a cache entry was rebuilt."""
+    """A mesh was repaired or approximated, a cache entry was rebuilt, or the object's
+    size looks wrong for the gripper (a probable unit mix-up)."""
 
 
 @dataclass(frozen=True)
@@ -106,6 +114,8 @@ def prepare_with_report(
     if store is not None:
         hit = store.load(source.spec, key)
         if hit.model is not None:
+            _warn_size(source.spec, hit.model.mesh, settings)  # said on every load, not only the first
+            require_usable_grasps(hit.model)  # an entry written before this refusal existed
             return PrepareReport(hit.model, True, hit.path)
         problem = hit.problem
         if problem:
@@ -118,6 +128,8 @@ def prepare_with_report(
     notes = [r for r in mesh.repairs if not r.startswith("merged")]  # STL's split vertices: routine
     if notes:
         warnings.warn(f"{source.spec}: {'; '.join(notes)}", ModelWarning, stacklevel=2)
+    _warn_size(source.spec, mesh, settings)  # before the pipeline, which may then refuse the model
+    # A refused model (ModelError) raises here, before the cache is written: no entry is left.
     model = build_model(
         mesh,
         settings,
@@ -128,6 +140,12 @@ def prepare_with_report(
     )
     path = store.store(model, key) if store is not None else None
     return PrepareReport(model, False, path, problem)
+
+
+def _warn_size(spec: str, mesh, settings: ModelSettings) -> None:
+    message = gripper_size_warning(mesh, settings)
+    if message:
+        warnings.warn(f"{spec}: {message}", ModelWarning, stacklevel=3)
 
 
 def prepare(obj: str | os.PathLike, **options) -> ObjectModel:

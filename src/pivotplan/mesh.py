@@ -4,8 +4,9 @@ The mesh file's coordinates are mapped into the *object frame* by a similarity
 ``mesh_to_object`` (units to metres, and optionally the paper's normalisation to a
 1 m cube). Real-world meshes are cleaned on the way in: duplicate vertices merged,
 degenerate and duplicate faces removed (double-sided meshes are common), winding
-made consistent and outward, small cracks closed. A mesh that cannot give a sound
-centre of mass or hull is refused with a :class:`~pivotplan.errors.MeshError`;
+made consistent and outward, small cracks closed, and closed bodies that touch
+or overlap (unjoined CAD parts) joined into one solid. A mesh that cannot give a
+sound centre of mass or hull is refused with a :class:`~pivotplan.errors.MeshError`;
 one that was repaired or approximated is accepted and every change is recorded
 in :attr:`ObjectMesh.repairs`, so that callers can warn.
 """
@@ -70,7 +71,9 @@ class ObjectMesh:
     vertices : (n, 3) float
         Vertex positions in the object frame, metres.
     faces : (m, 3) int
-        Triangles, counter-clockwise seen from outside (outward normals).
+        Triangles, counter-clockwise seen from outside (outward normals). Closed
+        bodies that touched or overlapped in the file are replaced by the surface
+        of their union, so no face lies inside the solid.
     mesh_to_object : (4, 4) float
         Maps homogeneous raw file coordinates to the object frame.
     com : (3,) float
@@ -213,11 +216,9 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, settings: MeshSettings) 
     _check_size(v_obj, settings)
 
     repairs: list[str] = []
-    mesh = trimesh.Trimesh(v_obj, faces, process=False)
-    n_v = len(mesh.vertices)
-    mesh.merge_vertices()
-    if len(mesh.vertices) < n_v:
-        repairs.append(f"merged {n_v - len(mesh.vertices)} duplicate vertices")
+    mesh = _merge_vertices(v_obj, faces)
+    if len(mesh.vertices) < len(v_obj):
+        repairs.append(f"merged {len(v_obj) - len(mesh.vertices)} duplicate vertices")
     # STL stores every triangle with its own corners: judge the file's mesh after
     # its coincident vertices are merged, before any repair.
     raw_watertight = bool(mesh.is_watertight)
@@ -239,7 +240,9 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, settings: MeshSettings) 
                 f"the mesh is a triangle soup ({n_open} of {n_edges} edges are open); it does "
                 "not bound a solid, so its centre of mass is undefined. Export a closed surface"
             )
-    _orient_outward(mesh, watertight, repairs)
+    bodies = _orient_outward(mesh, watertight, repairs)
+    if len(bodies) > 1:
+        mesh = _join_bodies(mesh, bodies, repairs)
     volume, com, unresolved, spread = _mass_properties(mesh, watertight)
     if not watertight:
         if unresolved > 0.2:
@@ -280,6 +283,41 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, settings: MeshSettings) 
     )
 
 
+def _merge_vertices(vertices: np.ndarray, faces: np.ndarray) -> trimesh.Trimesh:
+    """The mesh with coincident vertices merged.
+
+    Merging everywhere closes the cracks of meshes stored as loose triangles
+    (STL). But bodies exported side by side (OBJ, PLY, GLB keep each body's own
+    vertices) can share corner positions: merged there, their common walls get
+    edges with four faces and the mesh is no longer closed. Then, if merging
+    within each body the file indexes separately gives closed bodies, that is kept.
+    """
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    mesh.merge_vertices()
+    if mesh.is_watertight or _nonmanifold_edge_count(mesh) == 0:
+        return mesh
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(vertices)
+    rows = np.repeat(faces[:, 0], 2)
+    cols = faces[:, 1:].ravel()
+    n_parts, label = connected_components(coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)))
+    if n_parts < 2 or n_parts > _MAX_BODIES:
+        return mesh
+    face_label = label[faces[:, 0]]
+    parts_v, parts_f, offset = [], [], 0
+    for part in range(n_parts):
+        sub = trimesh.Trimesh(vertices, faces[face_label == part], process=False)
+        sub.remove_unreferenced_vertices()
+        sub.merge_vertices()
+        parts_v.append(sub.vertices)
+        parts_f.append(sub.faces + offset)
+        offset += len(sub.vertices)
+    split = trimesh.Trimesh(np.vstack(parts_v), np.vstack(parts_f), process=False)
+    return split if split.is_watertight else mesh
+
+
 def _remove_bad_faces(mesh: trimesh.Trimesh, repairs: list[str]) -> None:
     scale = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
     area_ok = mesh.area_faces > (1e-12 * scale * scale)
@@ -294,12 +332,53 @@ def _remove_bad_faces(mesh: trimesh.Trimesh, repairs: list[str]) -> None:
         mesh.update_faces(keep)
     # Double-sided meshes list every triangle twice with opposite winding; a
     # duplicate triangle cancels its twin in every volume integral.
+    first, inverse = trimesh.grouping.unique_rows(np.sort(mesh.faces, axis=1))
     unique = np.zeros(len(mesh.faces), dtype=bool)
-    unique[trimesh.grouping.unique_rows(np.sort(mesh.faces, axis=1))[0]] = True
+    unique[first] = True
     if not unique.all():
-        repairs.append(f"removed {int((~unique).sum())} duplicate faces (double-sided surface)")
-        mesh.update_faces(unique)
+        walls = _shared_walls(mesh, inverse)
+        if walls is not None:
+            repairs.append(
+                f"removed {int(walls.sum())} faces inside the solid, where touching bodies share a face"
+            )
+            mesh.update_faces(~walls)
+        else:
+            repairs.append(f"removed {int((~unique).sum())} duplicate faces (double-sided surface)")
+            mesh.update_faces(unique)
     mesh.remove_unreferenced_vertices()
+
+
+def _shared_walls(mesh: trimesh.Trimesh, inverse: np.ndarray) -> np.ndarray | None:
+    """Faces to drop when duplicates are walls between touching bodies, else None.
+
+    Two closed bodies exported side by side with a common face (stacked equal
+    boxes) give, once their vertices are merged, each wall triangle twice with
+    opposite winding, like a double-sided surface. Keeping one copy there leaves
+    a wall inside the solid whose edges have three faces, so the mesh is no
+    longer closed and the ray measure counts the wall as a surface; dropping both
+    copies leaves the closed surface of the joined solid. Which reading is right
+    is decided by which one gives a closed surface, with walls a minority.
+    """
+    counts = np.bincount(inverse)
+    keep_one = np.zeros(len(mesh.faces), dtype=bool)
+    keep_one[np.unique(inverse, return_index=True)[1]] = True
+    if trimesh.Trimesh(mesh.vertices, mesh.faces[keep_one], process=False).is_watertight:
+        return None
+    f = mesh.faces
+    # A triangle's winding is the parity of the permutation that sorts its corners.
+    parity = ((f[:, 0] > f[:, 1]).astype(int) + (f[:, 0] > f[:, 2]) + (f[:, 1] > f[:, 2])) % 2
+    pair = counts[inverse] == 2
+    # The two copies of a wall have opposite parity: their parity sum per group is 1.
+    opposite = np.bincount(inverse, weights=parity * pair, minlength=len(counts)) == 1
+    walls = pair & opposite[inverse]
+    # Walls are a small part of the bodies' surface; in a double-sided surface
+    # nearly every triangle has its twin, and dropping both leaves nothing.
+    if not walls.any() or walls.sum() >= 0.5 * len(f):
+        return None
+    rest = keep_one & ~walls  # other duplicates keep one copy, as for a double-sided surface
+    if not trimesh.Trimesh(mesh.vertices, mesh.faces[rest], process=False).is_watertight:
+        return None
+    return ~rest
 
 
 def _hull_volume(vertices: np.ndarray) -> float:
@@ -363,30 +442,42 @@ def _close_cracks(mesh: trimesh.Trimesh, repairs: list[str]) -> bool:
     return bool(mesh.is_watertight)
 
 
-def _orient_outward(mesh: trimesh.Trimesh, watertight: bool, repairs: list[str]) -> None:
-    """Make the winding consistent and the normals point out of the solid."""
+# Above this many closed bodies, nesting and joining are skipped: every body is
+# taken as a separate solid (their pairwise bounding-box tests grow as the square).
+_MAX_BODIES = 1000
+
+
+def _orient_outward(mesh: trimesh.Trimesh, watertight: bool, repairs: list[str]) -> list[_Body]:
+    """Make the winding consistent and the normals point out of the solid.
+
+    Returns the closed bodies of a watertight mesh (empty for an open one), for
+    :func:`_join_bodies`.
+    """
     if watertight:
-        if not mesh.is_winding_consistent:
+        # A file whose winding is already consistent tells by it which shells are
+        # cavities; after fix_winding a body's sign is arbitrary and says nothing.
+        trusted = bool(mesh.is_winding_consistent)
+        if not trusted:
             trimesh.repair.fix_winding(mesh)
             repairs.append("made the face winding consistent")
         labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
         faces = mesh.faces.copy()
         flipped = 0
-        # Each closed body is oriented on its own: outward, unless it lies inside an
-        # odd number of other bodies, in which case it bounds a cavity (inward).
-        bodies = [np.flatnonzero(labels == lab) for lab in np.unique(labels)]
-        depth = _nesting_depth(mesh.vertices, faces, bodies)
-        for sel, dep in zip(bodies, depth, strict=True):
-            want = -1.0 if dep % 2 else 1.0
-            if want * _signed_volume(mesh.vertices, faces[sel]) < 0:
-                faces[sel] = faces[sel][:, ::-1]
+        # Each closed body is oriented on its own: outward, unless it bounds a
+        # cavity of a body that strictly contains it (then inward).
+        sels = [np.flatnonzero(labels == lab) for lab in np.unique(labels)]
+        bodies = _classify_bodies(mesh.vertices, faces, sels, trusted)
+        for body in bodies:
+            want = -1.0 if body.cavity else 1.0
+            if want * _signed_volume(mesh.vertices, faces[body.faces]) < 0:
+                faces[body.faces] = faces[body.faces][:, ::-1]
                 flipped += 1
         if flipped:
             mesh.faces = faces
             repairs.append(
                 f"inverted the winding of {flipped} bodies (inside out, or cavities wound outward)"
             )
-        return
+        return bodies
     # An open surface has no volume sign to trust, and exporters that leave holes
     # often leave flipped faces too: orient every face by asking, with rays, which
     # of its two sides is inside the solid.
@@ -398,21 +489,187 @@ def _orient_outward(mesh: trimesh.Trimesh, watertight: bool, repairs: list[str])
         faces[inward] = faces[inward][:, ::-1]
         mesh.faces = faces
         repairs.append(f"flipped {int(inward.sum())} faces whose normals pointed into the object")
+    return []
 
 
-def _nesting_depth(vertices: np.ndarray, faces: np.ndarray, bodies: list) -> list[int]:
-    """How many other closed bodies contain each body (ray parity on one of its vertices)."""
-    if len(bodies) == 1 or len(bodies) > 64:  # many bodies: assume none nests (cheap, usual)
-        return [0] * len(bodies)
-    probes = np.array([vertices[faces[sel[0], 0]] for sel in bodies])
-    depth = [0] * len(bodies)
-    for j, sel in enumerate(bodies):
-        other = trimesh.Trimesh(vertices, faces[sel], process=False)
-        inside = contains_points(other, probes)
-        for i in range(len(bodies)):
-            if i != j and inside[i]:
-                depth[i] += 1
-    return depth
+@dataclass(frozen=True)
+class _Body:
+    """One closed body of a watertight mesh.
+
+    faces : indices of its triangles; containers : the bodies that strictly
+    contain it (their number is its depth); cavity : whether it bounds a void
+    (wound inward) rather than material; lo, hi : its bounding box.
+    """
+
+    faces: np.ndarray
+    containers: tuple[int, ...]
+    cavity: bool
+    lo: np.ndarray
+    hi: np.ndarray
+
+    @property
+    def depth(self) -> int:
+        return len(self.containers)
+
+
+def _classify_bodies(vertices: np.ndarray, faces: np.ndarray, sels: list, trusted: bool) -> list[_Body]:
+    """Nesting depth of each closed body and whether it bounds a cavity.
+
+    A body is nested in another only if it lies strictly inside it. One vertex
+    tested by ray parity is not enough: bodies exported side by side touch, a
+    vertex of one then lies on a face of the other, and parity on the surface is
+    a coin toss (a touching piece was taken for a cavity and subtracted). A single
+    point just inside the body is not enough either: when bodies overlap, a point
+    inside one is often inside the other. So every vertex and face centre of the
+    body (up to a few thousand of them), each with six neighbours a small step
+    away along the axes, must be inside the other body: a point on the other's
+    surface has a neighbour outside it, whichever way the surface faces.
+
+    A nested body bounds a cavity if its winding is opposite to that of its
+    outermost container (the file says so), or, when the file's winding was not
+    consistent and says nothing, if it is nested an odd number of times. A nested
+    body wound like its container is material embedded in it (an unjoined CAD
+    part), which :func:`_join_bodies` absorbs.
+    """
+    n = len(sels)
+    if n == 1:  # the usual case: nothing to nest or join
+        return [_Body(sels[0], (), cavity=False, lo=vertices.min(axis=0), hi=vertices.max(axis=0))]
+    lo = np.array([vertices[faces[sel]].reshape(-1, 3).min(axis=0) for sel in sels])
+    hi = np.array([vertices[faces[sel]].reshape(-1, 3).max(axis=0) for sel in sels])
+    depth = np.zeros(n, dtype=int)
+    containers: list[list[int]] = [[] for _ in range(n)]
+    if n <= _MAX_BODIES:
+        size = np.linalg.norm(hi - lo, axis=1)
+        tol = 1e-9 * float(np.linalg.norm(hi.max(axis=0) - lo.min(axis=0)))
+        # Strict containment of bounding boxes is necessary for strict nesting, and
+        # cheap: touching and overlapping neighbours rarely pass it.
+        candidate = np.all(lo[:, None] > lo[None] + tol, axis=2) & np.all(
+            hi[:, None] < hi[None] - tol, axis=2
+        )
+        for j in np.flatnonzero(candidate.any(axis=0)):
+            inner = np.flatnonzero(candidate[:, j])
+            steps = [_probe_points(vertices, faces[sels[i]], 1e-4 * size[i]) for i in inner]
+            inside = contains_points(
+                trimesh.Trimesh(vertices, faces[sels[j]], process=False), np.vstack(steps)
+            )
+            bounds = np.cumsum([0] + [len(s) for s in steps])
+            for k, i in enumerate(inner):
+                if inside[bounds[k] : bounds[k + 1]].all():
+                    containers[i].append(int(j))
+        depth = np.array([len(c) for c in containers])
+    signed = [_signed_volume(vertices, faces[sel]) for sel in sels]
+    bodies = []
+    for i, sel in enumerate(sels):
+        cavity = False
+        if depth[i] > 0:
+            if trusted:
+                root = min(containers[i], key=lambda j: depth[j])
+                cavity = signed[i] * signed[root] < 0
+            else:
+                cavity = bool(depth[i] % 2)
+        bodies.append(_Body(sel, tuple(containers[i]), cavity=cavity, lo=lo[i], hi=hi[i]))
+    return bodies
+
+
+def _probe_points(vertices: np.ndarray, faces: np.ndarray, step: float, cap: int = 2048) -> np.ndarray:
+    """Vertices and face centres of a body (evenly thinned to at most ``cap``),
+    each with its six neighbours ``step`` away along the axes."""
+    points = np.vstack([vertices[np.unique(faces)], vertices[faces].mean(axis=1)])
+    if len(points) > cap:
+        points = points[np.linspace(0, len(points) - 1, cap).astype(int)]
+    stencil = np.vstack([np.zeros(3), np.eye(3), -np.eye(3)]) * step
+    return (points[:, None, :] + stencil).reshape(-1, 3)
+
+
+def _join_bodies(mesh: trimesh.Trimesh, bodies: list[_Body], repairs: list[str]) -> trimesh.Trimesh:
+    """The mesh of the union of the solid bodies minus the cavities, if bodies meet.
+
+    The divergence-theorem sum over all faces is the volume of the union only
+    when the bodies are disjoint (or properly nested): touching bodies are fine
+    for the sum but leave their common walls inside the solid, where grasps and
+    collision checks would find surface that is not there, and overlapping ones
+    count their common material twice. So when the bounding boxes of two bodies
+    meet, and one is not properly nested in the other, the bodies are combined
+    with manifold3d booleans (in float64), and the result replaces the mesh if it
+    differs: bodies that only came close, or share an edge or a point, leave the
+    mesh as it was.
+    """
+    n = len(bodies)
+    if n < 2 or n > _MAX_BODIES:
+        return mesh
+    lo = np.array([b.lo for b in bodies])
+    hi = np.array([b.hi for b in bodies])
+    tol = 1e-9 * float(np.linalg.norm(hi.max(axis=0) - lo.min(axis=0)))
+    meet = np.all(lo[:, None] <= hi[None] + tol, axis=2) & np.all(lo[None] <= hi[:, None] + tol, axis=2)
+    np.fill_diagonal(meet, False)
+    for i, b in enumerate(bodies):
+        # Strictly nested with the role its depth gives (a cavity in a body, a ball
+        # in a cavity): the sum is exact. A nested body wound like its container
+        # is embedded material, counted twice by the sum.
+        if b.cavity == bool(b.depth % 2):
+            meet[i, list(b.containers)] = meet[list(b.containers), i] = False
+    if not meet.any():  # apart or properly nested: the sum over the faces is the solid's
+        return mesh
+    import manifold3d
+
+    try:
+        solids = []
+        for b in bodies:
+            f = mesh.faces[b.faces]
+            if b.cavity:  # every operand must be wound outward; cavities are subtracted
+                f = f[:, ::-1]
+            used, local = np.unique(f, return_inverse=True)
+            solid = manifold3d.Manifold(
+                manifold3d.Mesh64(
+                    vert_properties=np.ascontiguousarray(mesh.vertices[used], dtype=np.float64),
+                    tri_verts=np.ascontiguousarray(local.reshape(-1, 3), dtype=np.uint64),
+                )
+            )
+            if solid.status() != manifold3d.Error.NoError:
+                raise ValueError(str(solid.status()))
+            solids.append(solid)
+        # Outermost first: a ball lying in a cavity is added after the cavity is cut.
+        result = manifold3d.Manifold()
+        for d in sorted({b.depth for b in bodies}):
+            add = [s for s, b in zip(solids, bodies, strict=True) if b.depth == d and not b.cavity]
+            cut = [s for s, b in zip(solids, bodies, strict=True) if b.depth == d and b.cavity]
+            if add:
+                result = manifold3d.Manifold.batch_boolean([result, *add], manifold3d.OpType.Add)
+            if cut:
+                result = manifold3d.Manifold.batch_boolean([result, *cut], manifold3d.OpType.Subtract)
+        out = result.to_mesh64()
+        if result.status() != manifold3d.Error.NoError:
+            raise ValueError(str(result.status()))
+        joined = trimesh.Trimesh(
+            np.asarray(out.vert_properties, dtype=float)[:, :3],
+            np.asarray(out.tri_verts, dtype=np.int64),
+            process=False,
+        )
+    except Exception as exc:  # manifold3d refuses bodies it does not find manifold
+        repairs.append(
+            f"could not join the {n} closed bodies with manifold3d ({type(exc).__name__}): where "
+            "they overlap, volume and centre of mass count the common material twice"
+        )
+        return mesh
+    volume = _signed_volume(joined.vertices, joined.faces)
+    before = _signed_volume(mesh.vertices, mesh.faces)
+    if len(joined.faces) == 0 or not joined.is_watertight or not volume > 0:
+        repairs.append(
+            f"could not join the {n} closed bodies with manifold3d (its result is not a closed "
+            "solid): where they overlap, volume and centre of mass count the common material twice"
+        )
+        return mesh
+    labels = trimesh.graph.connected_component_labels(joined.face_adjacency, node_count=len(joined.faces))
+    shells = len(np.unique(labels))
+    if shells == n and abs(volume - before) <= 1e-9 * abs(before):
+        return mesh
+    if shells == 1:
+        repairs.append(f"joined {n} touching or overlapping bodies into one solid (manifold3d union)")
+    else:
+        repairs.append(
+            f"joined touching or overlapping bodies: {n} closed bodies became {shells} (manifold3d union)"
+        )
+    return joined
 
 
 def _signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
