@@ -1,4 +1,12 @@
-"""Shared fixtures: seeded rng, a private model cache, mesh files, the Dex-Net folder."""
+"""Shared fixtures: seeded rng, a private model cache, mesh files, the Dex-Net folder.
+
+Tests that need the Dex-Net meshes (``$PIVOTPLAN_OBJECTS/dexnet``, by default
+``../shared/objects/dexnet`` next to the repository) skip when they are missing, unless
+``PIVOTPLAN_REQUIRE_DATA=1`` (which ``.ci/run`` sets): then the session stops at once
+with an error that says where the meshes are expected, so CI never passes on a
+checkout that silently skipped them. Solved plans that need no data files come from
+:func:`solved_primitive_plans` (the shapes of :mod:`pivotplan.primitives`).
+"""
 
 from __future__ import annotations
 
@@ -13,6 +21,12 @@ REPO = Path(__file__).resolve().parents[1]
 OBJECTS = Path(os.environ.get("PIVOTPLAN_OBJECTS", REPO.parent / "shared" / "objects"))
 DEXNET = OBJECTS / "dexnet"
 DEXNET_NAMES = sorted(p.stem for p in DEXNET.glob("*.stl")) if DEXNET.is_dir() else []
+# Set by .ci/run: missing data is then an error, not a skip.
+REQUIRE_DATA = os.environ.get("PIVOTPLAN_REQUIRE_DATA", "").strip() not in ("", "0")
+MISSING_DATA = (
+    f"Dex-Net meshes not found: no {DEXNET}/*.stl (the objects folder is $PIVOTPLAN_OBJECTS, by "
+    "default ../shared/objects next to the repository; it must hold dexnet/)"
+)
 
 # The keys that `pivotplan prepare --json` and ObjectModel.summary() promise (issue 2).
 SUMMARY_KEYS = (
@@ -28,9 +42,24 @@ SUMMARY_KEYS = (
     "com",
 )
 
-needs_dexnet = pytest.mark.skipif(
-    not DEXNET_NAMES, reason=f"Dex-Net meshes not found in {DEXNET}; set PIVOTPLAN_OBJECTS"
-)
+needs_dexnet = pytest.mark.skipif(not DEXNET_NAMES, reason=MISSING_DATA)
+
+
+def pytest_sessionstart(session):
+    # With PIVOTPLAN_REQUIRE_DATA the needs_dexnet skips would hide a broken checkout:
+    # stop before any test runs.
+    if REQUIRE_DATA and not DEXNET_NAMES:
+        raise pytest.UsageError(
+            f"{MISSING_DATA}. PIVOTPLAN_REQUIRE_DATA=1 (set by .ci/run) makes missing test data an "
+            "error; unset it to skip the tests that need the data."
+        )
+
+
+def skip_or_fail(reason: str):
+    """Skip the test for missing data, or fail it when PIVOTPLAN_REQUIRE_DATA is set."""
+    if REQUIRE_DATA:
+        pytest.fail(f"{reason} (PIVOTPLAN_REQUIRE_DATA is set: missing data is an error)", pytrace=False)
+    pytest.skip(reason)
 
 
 @pytest.fixture(autouse=True)
@@ -110,19 +139,57 @@ def box_pivot_plan(grasp_x_obj: float, grasp_z_obj: float, n: int = 40):
     return p, box, R, pos
 
 
+def _solved_plans(m, n: int, tilt_limit_deg: float, seed: int) -> list:
+    """Plan ``n`` problems sampled on the model ``m`` (seeded); the solved plans."""
+    from pivotplan.planner import PlanningContext, plan
+    from pivotplan.sampling import sample_problems
+
+    ctx = PlanningContext(m)
+    probs = sample_problems(m, n, tilt_limit_deg=tilt_limit_deg, rng=np.random.default_rng(seed))
+    return [p for p in (plan(m, prob, context=ctx) for prob in probs) if p.solved]
+
+
 def solved_dexnet_plans(name: str, n: int, tilt_limit_deg: float, seed: int):
     """Prepare ``dexnet:<name>`` (no cache) and plan ``n`` sampled problems; the solved ones.
 
-    Skips the test when the Dex-Net meshes are not there.
+    Skips the test when the Dex-Net meshes are not there (fails it under
+    ``PIVOTPLAN_REQUIRE_DATA``).
     """
     import pivotplan
-    from pivotplan.planner import PlanningContext, plan
-    from pivotplan.sampling import sample_problems
 
     try:
         m = pivotplan.prepare(f"dexnet:{name}", normalize=True, cache=False)
     except pivotplan.PivotplanError as exc:
-        pytest.skip(str(exc))
-    ctx = PlanningContext(m)
-    probs = sample_problems(m, n, tilt_limit_deg=tilt_limit_deg, rng=np.random.default_rng(seed))
-    return m, [p for p in (plan(m, prob, context=ctx) for prob in probs) if p.solved]
+        skip_or_fail(str(exc))
+    return m, _solved_plans(m, n, tilt_limit_deg, seed)
+
+
+def solved_primitive_plans(folder: Path, name: str, size_m: float, n: int, tilt_limit_deg: float, seed: int):
+    """Write the primitive ``name`` (largest extent ``size_m`` metres) to ``folder`` as STL,
+    prepare it (no cache) and plan ``n`` sampled problems; the model and the solved plans.
+
+    Needs no data files, so the tests that use it run everywhere.
+    """
+    import pivotplan
+    from pivotplan.primitives import primitive
+
+    path = Path(folder) / f"{name}-{size_m * 1000:g}mm.stl"
+    primitive(name, size_m).export(path)
+    m = pivotplan.prepare(path, cache=False)
+    return m, _solved_plans(m, n, tilt_limit_deg, seed)
+
+
+@pytest.fixture(scope="session")
+def primitive_plans(tmp_path_factory):
+    """``get(name, size_m, n=8, tilt_limit_deg=40, seed=1) -> (model, solved plans)``,
+    built once per session and argument set (plans are immutable; tests replace, never edit)."""
+    built: dict = {}
+
+    def get(name: str, size_m: float, n: int = 8, tilt_limit_deg: float = 40.0, seed: int = 1):
+        key = (name, float(size_m), n, float(tilt_limit_deg), seed)
+        if key not in built:
+            folder = tmp_path_factory.mktemp(f"primitive-{name}")
+            built[key] = solved_primitive_plans(folder, name, size_m, n, tilt_limit_deg, seed)
+        return built[key]
+
+    return get

@@ -3,6 +3,7 @@ import json
 import numpy as np
 import pytest
 
+from pivotplan.errors import PivotplanError
 from pivotplan.problem import ProblemError, load_problems, problem_from_dict
 
 
@@ -65,3 +66,60 @@ def test_problem_files_keep_good_lines_next_to_bad_ones(tmp_path):
         load_problems(tmp_path / "empty.json")
     with pytest.raises(ProblemError, match="cannot read"):
         load_problems(tmp_path / "missing.json")
+
+
+# A quarter turn of the object about z, rounded to 4 decimals as people write it (norm
+# 0.99999, 1e-5 off); the gripper then holds the grasp axis (object x = world y) palm
+# down: a half turn about (1, 1, 0) / sqrt(2), rounded likewise.
+ROUNDED = {
+    "object_quat_wxyz": [0.7071, 0, 0, 0.7071],
+    "grasp": {"p1": [-0.02, 0, 0], "p2": [0.02, 0, 0]},
+    "gripper_quat_wxyz": [0, 0.7071, 0.7071, 0],
+}
+
+
+@pytest.mark.parametrize(
+    "end, field, q",
+    [
+        ("initial", "object_quat_wxyz", [2, 0, 0, 0]),
+        ("initial", "object_quat_wxyz", [0, 0, 0, 0]),
+        ("final", "object_quat_wxyz", [0.5, 0, 0, 0]),
+        ("final", "gripper_quat_wxyz", [0, 1.01, 0, 0]),
+    ],
+)
+def test_quaternions_far_from_unit_are_refused(end, field, q):
+    d = _problem()
+    d[end][field] = q
+    with pytest.raises(ProblemError, match=rf"{end}\.{field} .*norm .*unit quaternion") as info:
+        problem_from_dict(d)
+    assert isinstance(info.value, PivotplanError)
+    assert "fix the file" in str(info.value)
+
+
+def test_nearly_unit_quaternions_are_normalised_and_written_normalised():
+    d = _problem(initial=json.loads(json.dumps(ROUNDED)), note="extra fields stay")
+    d["initial"]["label"] = "start"
+    given = json.loads(json.dumps(d))
+    p = problem_from_dict(d)
+    assert d == given  # the caller's dict is left as it was
+    out = p.to_dict()
+    for name in ("object_quat_wxyz", "gripper_quat_wxyz"):
+        q = np.array(out["initial"][name])
+        assert abs(np.linalg.norm(q) - 1) < 1e-12
+        assert np.allclose(q, np.array(ROUNDED[name]) / np.linalg.norm(ROUNDED[name]), atol=1e-15)
+        assert np.array_equal(q, getattr(p.initial, name))
+    assert out["note"] == "extra fields stay" and out["initial"]["label"] == "start"
+    assert out["initial"]["grasp"] == ROUNDED["grasp"]
+    # Exactly unit quaternions are written as given, and reading is idempotent.
+    assert out["final"]["object_quat_wxyz"] == [1, 0, 0, 0]
+    assert problem_from_dict(out).to_dict() == out
+
+
+def test_problem_files_refuse_a_far_off_quaternion_and_keep_the_rest(tmp_path):
+    bad = _problem(id="b")
+    bad["final"]["gripper_quat_wxyz"] = [0, 2, 0, 0]
+    path = tmp_path / "p.jsonl"
+    path.write_text(json.dumps(_problem(id="a", initial=ROUNDED)) + "\n" + json.dumps(bad) + "\n")
+    good, refused = load_problems(path)
+    assert abs(np.linalg.norm(good.to_dict()["initial"]["object_quat_wxyz"]) - 1) < 1e-12
+    assert isinstance(refused, ProblemError) and "problem b: final.gripper_quat_wxyz" in str(refused)

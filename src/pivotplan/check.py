@@ -8,6 +8,27 @@ own mistakes. Each violation names the waypoint, the rule and its size.
 Conventions the checker relies on (from the contract): the mode of a waypoint is
 the mode of the motion arriving at it, so pivot waypoints must be stable, and a
 roll or carry waypoint keeps the relative pose of the held waypoint before it.
+
+Rules (the ``rule`` of a :class:`Violation`, listed in :data:`RULES`): ``start``,
+``end`` (the first and last waypoints are the problem's states), ``step`` (at most
+``step_deg`` between waypoints), ``on-grasp``, ``tilt``, ``workspace``, ``table`` and
+``object-collision`` (the gripper), ``contact`` (the object on the table),
+``pivot-axis``, ``relative-pose``, ``free-still``, ``free-stable``, ``grasp-change``,
+``pivot-stable`` (Theorem 1), ``no-slip`` (Theorem 2), ``stats``, ``format`` (missing
+or malformed fields, non-finite numbers) and ``quaternion``.
+
+``quaternion``: every ``*_quat_wxyz`` of the waypoints and of the plan's problem
+(initial and final) must be a unit quaternion, its norm within
+:data:`QUAT_NORM_TOL` of 1 (plans are written with 9 decimals, so a correct one is
+about 1e-9 off). The checker reads the numbers as written and does not normalise
+them silently. A finite, non-zero quaternion off unit is flagged with its norm, and
+the other rules are then checked with the rotation it denotes (the quaternion
+normalised), so they report only what is wrong besides the scale. A zero or
+non-finite quaternion, or a non-finite position (``format``), denotes no pose: each
+one is flagged, and the geometric rules are not checked (the report holds only
+these violations, with ``checked_waypoints`` 0) rather than judged on a made-up
+pose. A zero or non-finite quaternion in the problem skips only the ``start`` or
+``end`` comparison that needs it.
 """
 
 from __future__ import annotations
@@ -22,7 +43,10 @@ from .geometry import convex_polygon_2d, polygon_signed_distance
 from .planfile import HELD_MODES, Plan, PlanStatus
 from .rotations import matrix_from_quaternion, unit
 
-__all__ = ["CheckReport", "Violation", "check_plan"]
+__all__ = ["QUAT_NORM_TOL", "RULES", "CheckReport", "Violation", "check_plan"]
+
+#: Largest accepted deviation of a quaternion's norm from 1.
+QUAT_NORM_TOL = 1e-6
 
 RULES = (
     "start",
@@ -43,6 +67,7 @@ RULES = (
     "no-slip",
     "stats",
     "format",
+    "quaternion",
 )
 
 
@@ -95,6 +120,37 @@ def _step_angles(R: np.ndarray) -> np.ndarray:
     """Angles (deg) between consecutive rotations ``R (n, 3, 3)``; element 0 is 0."""
     c = (np.einsum("nij,nij->n", R[:-1], R[1:]) - 1.0) / 2.0
     return np.r_[0.0, np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))]
+
+
+def _numbers(value, n: int) -> np.ndarray | None:
+    """``value`` as ``n`` floats (NaN and infinities kept), or None when it is not that."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return arr if arr.shape == (n,) else None
+
+
+def _quaternion_fault(q: np.ndarray) -> tuple[float, str, bool] | None:
+    """What is wrong with the quaternion ``q`` (4,): None when it is unit.
+
+    Returns ``(size, message, usable)``: ``usable`` says whether ``q`` still denotes a
+    rotation (finite and non-zero, so that normalising it is meaningful).
+    """
+    shown = np.round(q, 6).tolist()
+    if not np.all(np.isfinite(q)):
+        return float(np.sum(~np.isfinite(q))), f"{shown} is not finite (NaN or infinite)", False
+    norm = float(np.linalg.norm(q))
+    if norm < 1e-9:
+        return 1.0, f"{shown} is zero (norm {norm:.3g}): it denotes no rotation", False
+    if abs(norm - 1.0) > QUAT_NORM_TOL:
+        return (
+            abs(norm - 1.0),
+            f"{shown} has norm {norm:.9g}, not 1 (tolerance {QUAT_NORM_TOL:g}): "
+            "the contract needs unit quaternions",
+            True,
+        )
+    return None
 
 
 def _theorem1(Q_x: float, C_x: float, O_x: np.ndarray) -> float:
@@ -168,7 +224,6 @@ def check_plan(
     ws_min = np.asarray(settings["workspace_min"], dtype=float)
     ws_max = np.asarray(settings["workspace_max"], dtype=float)
     mu = float(settings["friction_table"])
-    com = np.asarray(plan.object.get("com"), dtype=float)
     collider = _collider(V, faces)
     boxes = {}
     for gid, g in plan.grasps.items():
@@ -180,9 +235,80 @@ def check_plan(
             c, h = np.zeros((0, 3)), np.zeros((0, 3))
         boxes[gid] = (c, h)
 
-    R_o = matrix_from_quaternion(unit(np.array([w.object_quat_wxyz for w in wps])))
-    R_g = matrix_from_quaternion(unit(np.array([w.gripper_quat_wxyz for w in wps])))
-    t_o = [w.object_pos for w in wps]
+    # -- the problem's initial and final states, read before any waypoint rule
+    prob = plan.problem or {}
+    ends = []  # (which, waypoint, rule, R_obj, R_grp, p1, p2) of the comparable ones
+    for which, k in (("initial", 0), ("final", len(wps) - 1)):
+        rule = "start" if which == "initial" else "end"
+        st = prob.get(which)
+        if not isinstance(st, dict):
+            bad(k, rule, 0, f"the plan's problem has no {which} state")
+            continue
+        try:
+            quats = {name: _numbers(st[name], 4) for name in ("object_quat_wxyz", "gripper_quat_wxyz")}
+            p1 = np.asarray(st["grasp"]["p1"], float)
+            p2 = np.asarray(st["grasp"]["p2"], float)
+        except (KeyError, TypeError, ValueError):
+            quats = {}
+        if (
+            len(quats) != 2
+            or any(q is None for q in quats.values())
+            or p1.shape != (3,)
+            or p2.shape != (3,)
+            or not np.all(np.isfinite(np.r_[p1, p2]))
+        ):
+            bad(k, rule, 0, f"the problem's {which} state is malformed")
+            continue
+        usable = True
+        for name, q in quats.items():
+            fault = _quaternion_fault(q)
+            if fault is not None:
+                bad(None, "quaternion", fault[0], f"problem.{which}.{name} {fault[1]}")
+                usable = usable and fault[2]
+        if usable:  # else there is no rotation to compare the waypoint with
+            q_o = matrix_from_quaternion(unit(quats["object_quat_wxyz"]))
+            q_g = matrix_from_quaternion(unit(quats["gripper_quat_wxyz"]))
+            ends.append((which, k, rule, q_o, q_g, p1, p2))
+
+    # -- the waypoints' numbers: finite positions and unit quaternions
+    defined = True  # every waypoint pose is defined (else the geometric rules are skipped)
+    Q = {"object_quat_wxyz": np.zeros((len(wps), 4)), "gripper_quat_wxyz": np.zeros((len(wps), 4))}
+    for k, w in enumerate(wps):
+        for name in ("object_pos", "gripper_pos"):
+            p = _numbers(getattr(w, name), 3)
+            if p is None:
+                bad(k, "format", 0, f"{name} is {getattr(w, name)!r}, not 3 numbers")
+                defined = False
+            elif not np.all(np.isfinite(p)):
+                bad(
+                    k,
+                    "format",
+                    np.sum(~np.isfinite(p)),
+                    f"{name} {p.tolist()} is not finite (NaN or infinite)",
+                )
+                defined = False
+        for name in Q:
+            q = _numbers(getattr(w, name), 4)
+            if q is None:
+                bad(k, "format", 0, f"{name} is {getattr(w, name)!r}, not 4 numbers")
+                defined = False
+                continue
+            fault = _quaternion_fault(q)
+            if fault is not None:
+                bad(k, "quaternion", fault[0], f"{name} {fault[1]}")
+                defined = defined and fault[2]
+            Q[name][k] = q
+    com = _numbers((plan.object or {}).get("com"), 3)
+    if com is None or not np.all(np.isfinite(com)):
+        bad(None, "format", 0, f"object.com is {(plan.object or {}).get('com')!r}, not 3 finite numbers")
+        defined = False
+    if not defined:  # no pose to judge the geometric rules on: report what is unreadable
+        out.sort(key=lambda v: -1 if v.waypoint is None else v.waypoint)
+        return CheckReport(tuple(out), 0)
+
+    R_o = matrix_from_quaternion(unit(Q["object_quat_wxyz"]))
+    R_g = matrix_from_quaternion(unit(Q["gripper_quat_wxyz"]))
+    t_o = [np.asarray(w.object_pos, dtype=float) for w in wps]
     # Heights of every vertex at every waypoint, (n_vertices, n_waypoints).
     Zw = V @ R_o[:, 2, :].T + np.array([t[2] for t in t_o])
     z_min = Zw.min(axis=0)
@@ -192,21 +318,7 @@ def check_plan(
     turn_rel = _step_angles(np.transpose(R_o, (0, 2, 1)) @ R_g)  # object-to-gripper
 
     # -- start and end match the problem
-    prob = plan.problem or {}
-    for which, k in (("initial", 0), ("final", len(wps) - 1)):
-        rule = "start" if which == "initial" else "end"
-        st = prob.get(which)
-        if not isinstance(st, dict):
-            bad(k, rule, 0, f"the plan's problem has no {which} state")
-            continue
-        try:
-            q_o = matrix_from_quaternion(unit(np.asarray(st["object_quat_wxyz"], float)))
-            q_g = matrix_from_quaternion(unit(np.asarray(st["gripper_quat_wxyz"], float)))
-            p1 = np.asarray(st["grasp"]["p1"], float)
-            p2 = np.asarray(st["grasp"]["p2"], float)
-        except (KeyError, TypeError, ValueError):
-            bad(k, rule, 0, f"the problem's {which} state is malformed")
-            continue
+    for which, k, rule, q_o, q_g, p1, p2 in ends:
         a = _angle(q_o, R_o[k])
         if a > 0.05:
             bad(

@@ -4,10 +4,17 @@ A problem gives, at the start and at the end, the object's orientation, the gras
 (two contact points in the object frame) and the gripper's orientation, plus a
 tilt limit. Object positions are not part of a problem: the object touches the
 table and its horizontal position is the planner's choice.
+
+Quaternions must be unit (PLAN_FORMAT.md). A file's quaternion whose norm is off 1 by
+more than :data:`QUAT_NORM_TOL` is refused as malformed; a smaller deviation (rounded
+decimals, e.g. ``[0.7071, 0, 0, 0.7071]``) is normalised, and the normalised value is
+what :meth:`Problem.to_dict` writes back (into plan files too), so a plan's problem
+always holds unit quaternions.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 from dataclasses import dataclass
@@ -20,6 +27,7 @@ from .rotations import check_quaternion, matrix_from_quaternion, unit
 
 __all__ = [
     "PROBLEM_SCHEMA",
+    "QUAT_NORM_TOL",
     "GraspState",
     "Problem",
     "ProblemError",
@@ -28,6 +36,10 @@ __all__ = [
 ]
 
 PROBLEM_SCHEMA = "pivotplan.problem/1"
+
+#: Largest deviation of a quaternion's norm from 1 that a problem file may have; it is
+#: normalised away. A larger one means a malformed file and is refused.
+QUAT_NORM_TOL = 1e-3
 
 
 class ProblemError(PivotplanError):
@@ -80,7 +92,8 @@ class Problem:
     tilt_limit_deg : float or None
         None means the planner's setting holds.
     raw : dict
-        The problem as read (written back into plan files unchanged).
+        The problem as read, extra fields included, with its quaternions normalised
+        (written back into plan files so).
     """
 
     id: str
@@ -115,17 +128,39 @@ def _vector(value, n: int, where: str) -> np.ndarray:
     return arr
 
 
+def _unit_quaternion(value, where: str) -> np.ndarray:
+    """The unit quaternion of ``value``: normalised when its norm is within QUAT_NORM_TOL of 1."""
+    q = _vector(value, 4, where)
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > QUAT_NORM_TOL:
+        raise ProblemError(
+            f"{where} is {value!r}, with norm {norm:.6g}: a rotation must be a unit quaternion "
+            f"[w, x, y, z] (norm 1 within {QUAT_NORM_TOL:g}); fix the file, e.g. write "
+            "[1, 0, 0, 0] for no rotation or divide the four numbers by their norm"
+        )
+    try:
+        return check_quaternion(q, name=where)
+    except ValueError as exc:
+        raise ProblemError(str(exc)) from None
+
+
+def _written(value, q: np.ndarray):
+    """What to write for a quaternion read as ``value`` and normalised to ``q``.
+
+    The value as given when it is unit to rounding (so reading a written problem again
+    gives the same dict), else the normalised numbers.
+    """
+    return value if abs(float(np.linalg.norm(np.asarray(value, float))) - 1.0) <= 1e-12 else q.tolist()
+
+
 def _state(data, where: str, *, axis_tol_deg: float = 1.0) -> GraspState:
     if not isinstance(data, dict):
         raise ProblemError(f"{where} must be an object with object_quat_wxyz, grasp, gripper_quat_wxyz")
     for key in ("object_quat_wxyz", "grasp", "gripper_quat_wxyz"):
         if key not in data:
             raise ProblemError(f"{where}.{key} is missing")
-    try:
-        q_obj = check_quaternion(_vector(data["object_quat_wxyz"], 4, f"{where}.object_quat_wxyz"))
-        q_grp = check_quaternion(_vector(data["gripper_quat_wxyz"], 4, f"{where}.gripper_quat_wxyz"))
-    except ValueError as exc:
-        raise ProblemError(f"{where}: {exc}") from None
+    q_obj = _unit_quaternion(data["object_quat_wxyz"], f"{where}.object_quat_wxyz")
+    q_grp = _unit_quaternion(data["gripper_quat_wxyz"], f"{where}.gripper_quat_wxyz")
     grasp = data["grasp"]
     if not isinstance(grasp, dict) or "p1" not in grasp or "p2" not in grasp:
         raise ProblemError(f"{where}.grasp must be an object with p1 and p2")
@@ -167,13 +202,15 @@ def problem_from_dict(data, *, default_id: str = "problem") -> Problem:
         if not isinstance(tilt, int | float) or not (0 <= float(tilt) <= 90):
             raise ProblemError(f"problem {pid}: tilt_limit_deg must be a number in [0, 90], got {tilt!r}")
         tilt = float(tilt)
-    return Problem(
-        id=pid,
-        initial=_state(data["initial"], f"problem {pid}: initial"),
-        final=_state(data["final"], f"problem {pid}: final"),
-        tilt_limit_deg=tilt,
-        raw=data,
-    )
+    initial = _state(data["initial"], f"problem {pid}: initial")
+    final = _state(data["final"], f"problem {pid}: final")
+    # Keep the problem as given (extra fields too), but with unit quaternions: it is
+    # copied into plan files, whose contract asks for them.
+    raw = copy.deepcopy(data)
+    for key, state in (("initial", initial), ("final", final)):
+        for name in ("object_quat_wxyz", "gripper_quat_wxyz"):
+            raw[key][name] = _written(raw[key][name], getattr(state, name))
+    return Problem(id=pid, initial=initial, final=final, tilt_limit_deg=tilt, raw=raw)
 
 
 def load_problems(path: str | Path) -> list[Problem | ProblemError]:
