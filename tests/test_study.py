@@ -101,3 +101,164 @@ def test_quick_bench_smoke(tmp_path):
         assert s["solved"] == sum(r["status"] == "solved" for r in sel)
     text = (out / "summary.md").read_text()
     assert "paper: pivoting" in text and "671/1200" in text
+
+
+# --- Failures explained: sim_reason, failed plans written, counts in the summary -----------------
+
+
+def test_sim_failure_kinds():
+    from pivotplan.study import sim_failure_kind
+
+    assert sim_failure_kind("toppled: 31 deg off the plan at waypoint 4") == "toppled"
+    assert sim_failure_kind("slid: 6.0% of the size off the plan at waypoint 2") == "slid"
+    assert sim_failure_kind("lost the table: lowest point 3.0% of the size high at waypoint 9") == (
+        "lost the table"
+    )
+    assert sim_failure_kind("final orientation error 7.2 deg > 5.0 deg") == "final orientation error"
+    assert sim_failure_kind("the physics diverged at t = 1.2 s (mjWARN_BADQACC); the replay stopped") == (
+        "diverged"
+    )
+    assert sim_failure_kind("something new 12 deg") == "something new"
+
+
+def test_summary_counts_failed_replays_and_rules_by_hand():
+    rows = [
+        _row("pivoting", 20.0, "solved", sim_ok=True),
+        _row("pivoting", 20.0, "solved", sim_ok=False, sim_reason="toppled: 30 deg", sim_failure="toppled"),
+        _row(
+            "pivoting",
+            20.0,
+            "solved",
+            sim_ok=False,
+            sim_reason="toppled: 25 deg | slid: 9%",
+            sim_failure="toppled;slid",
+            check_ok=False,
+            check_rules="no-slip;pivot-stable",
+        ),
+        _row("pick_and_place", 20.0, "solved", check_ok=False, check_rules="no-slip"),
+    ]
+    piv, pp = summarize(rows)
+    assert (piv.simulated, piv.sim_ok, piv.sim_failed) == (3, 1, 2)
+    assert piv.sim_failures == {"toppled": 2, "slid": 1}
+    assert piv.check_rules == {"no-slip": 1, "pivot-stable": 1}
+    assert (pp.sim_failed, pp.sim_failures, pp.check_rules) == (0, {}, {"no-slip": 1})
+
+
+@pytest.fixture
+def small_box(tmp_path):
+    from pivotplan.primitives import primitive
+
+    path = tmp_path / "box.stl"
+    primitive("box", 0.05).export(path)
+    return path
+
+
+def _bench(path, out, *, sim):
+    from pivotplan.cli import main
+
+    args = ["bench", str(path), "--n", "2", "--tilts", "40", "--workers", "1", "--no-progress"]
+    return main([*args, "--sim-per-batch", str(sim), "--out-dir", str(out)])
+
+
+def _forced_violation(plan, vertices, faces, *args, **kwargs):
+    from pivotplan.check import CheckReport, Violation
+
+    return CheckReport(
+        violations=(Violation(0, "forced-rule", 1.0, "forced by the test"),), checked_waypoints=1
+    )
+
+
+@pytest.mark.sim
+def test_bench_csv_has_the_replay_reason(small_box, tmp_path):
+    pytest.importorskip("mujoco")
+    out = tmp_path / "out"
+    status = _bench(small_box, out, sim=1)
+    rows = read_rows(out / "problems.csv")
+    assert list(rows[0])[-2:] == ["sim_reason", "sim_failure"]  # appended after the old columns
+    assert list(rows[0])[: len(StudyRow.columns()) - 2] == StudyRow.columns()[:-2]
+    replayed = [r for r in rows if r["sim_ok"] != ""]
+    assert replayed  # the pivoting planner solves this box at 40 deg: one replay ran
+    for r in rows:
+        assert (r["sim_reason"] != "") == (r["sim_ok"] == "False")
+        assert (r["sim_failure"] != "") == (r["sim_ok"] == "False")
+    if status == 0:
+        assert not (out / "failed").exists()
+
+
+def test_bench_writes_plans_that_fail_check(small_box, tmp_path, monkeypatch, capsys):
+    import pivotplan.check
+    from pivotplan.planfile import Plan, load_plan_mesh
+    from pivotplan.problem import load_problems
+
+    monkeypatch.setattr(pivotplan.check, "check_plan", _forced_violation)
+    out = tmp_path / "out"
+    assert _bench(small_box, out, sim=0) == 1  # a solved plan failed the checker
+    err = capsys.readouterr().err
+    assert "failed the checker (2 x forced-rule)" in err
+    assert str(out / "failed") in err and "pivotplan check" in err
+    rows = read_rows(out / "problems.csv")
+    bad = [r for r in rows if r["check_ok"] == "False"]
+    assert bad and all(r["check_rules"] == "forced-rule" for r in bad)
+    failed = out / "failed"
+    for r in bad:
+        plan_file = failed / f"{r['problem']}-{r['planner']}.json"
+        plan = Plan.load(plan_file)
+        assert plan.solved and plan.problem["id"] == r["problem"]
+        (prob,) = load_problems(failed / "problems" / f"{r['problem']}.json")
+        assert prob.id == r["problem"] and prob.tilt_limit_deg == 40.0
+        assert prob.to_dict() == plan.problem
+        # Standalone: the mesh is found from any folder and matches the plan's digest.
+        monkeypatch.chdir(tmp_path.parent)
+        V, F = load_plan_mesh(plan)
+        assert len(V) and len(F)
+    index = read_rows(failed / "index.csv")
+    assert [(i["problem"], i["planner"], i["failed"]) for i in index] == [
+        (r["problem"], r["planner"], "check") for r in bad
+    ]
+    text = (out / "summary.md").read_text()
+    assert "## Failed plans" in text and "forced-rule" in text and "`failed/`" in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["meta"]["failed_plans"] == len(bad)
+    # The real checker passes them, and a clean rerun removes the stale folder.
+    monkeypatch.undo()
+    from pivotplan.cli import main
+
+    assert main(["check", str(failed)]) == 0
+    assert _bench(small_box, out, sim=0) == 0
+    assert not failed.exists()
+
+
+@pytest.mark.sim
+def test_bench_writes_plans_that_fail_the_replay(small_box, tmp_path, monkeypatch, capsys):
+    pytest.importorskip("mujoco")
+    import dataclasses
+
+    import pivotplan.simulate
+    from pivotplan.planfile import Plan
+
+    real = pivotplan.simulate.simulate_plan
+
+    def toppled(plan, vertices, faces, *args, **kwargs):
+        report = real(plan, vertices, faces, *args, **kwargs)
+        return dataclasses.replace(
+            report, success=False, reasons=("toppled: 30 deg off the plan at waypoint 3",), toppled=True
+        )
+
+    monkeypatch.setattr(pivotplan.simulate, "simulate_plan", toppled)
+    out = tmp_path / "out"
+    assert _bench(small_box, out, sim=1) == 1
+    err = capsys.readouterr().err
+    assert "failed in simulation (1 x toppled)" in err and str(out / "failed") in err
+    rows = read_rows(out / "problems.csv")
+    (r,) = [r for r in rows if r["sim_ok"] == "False"]
+    assert r["sim_reason"] == "toppled: 30 deg off the plan at waypoint 3" and r["sim_failure"] == "toppled"
+    assert r["check_ok"] == "True" and r["check_rules"] == ""
+    plan = Plan.load(out / "failed" / f"{r['problem']}-{r['planner']}.json")
+    assert plan.solved
+    assert (out / "failed" / "problems" / f"{r['problem']}.json").is_file()
+    (index,) = read_rows(out / "failed" / "index.csv")
+    assert index["failed"] == "sim" and index["sim_reason"] == r["sim_reason"]
+    summary = json.loads((out / "summary.json").read_text())
+    (piv,) = [s for s in summary["summary"] if s["planner"] == "pivoting"]
+    assert (piv["sim_failed"], piv["sim_failures"]) == (1, {"toppled": 1})
+    assert "1 x toppled" in (out / "summary.md").read_text()

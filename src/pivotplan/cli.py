@@ -827,8 +827,15 @@ def cmd_bench(args) -> int:
     from tqdm import tqdm
 
     from .api import prepare_with_report
-    from .study import StudySettings, object_label, run_batch, summarize
-    from .studyreport import write_csv, write_json_summary, write_plots, write_summary
+    from .study import StudySettings, object_label, study_batch, summarize
+    from .studyreport import (
+        FAILED_DIR,
+        write_csv,
+        write_failures,
+        write_json_summary,
+        write_plots,
+        write_summary,
+    )
 
     specs = _bench_objects(args)
     text = args.tilts or ("20,40,60" if args.quick else "10,20,30,40,50,60,70,80")
@@ -857,13 +864,16 @@ def cmd_bench(args) -> int:
         prepare_with_report(spec, normalize=settings.normalize, units=settings.units)
     jobs = [(spec, t) for spec in specs for t in tilts]
     rows = []
+    failures = []  # solved plans that failed the checker or the replay, with their problems
     failed: list[str] = []
     workers = max(1, args.workers or os.cpu_count() or 1)
     bar = tqdm(total=len(jobs), desc="batches", unit="batch", disable=args.no_progress)
     if workers == 1:
         for spec, t in jobs:
             try:
-                rows += run_batch(spec, t, settings)
+                result = study_batch(spec, t, settings)
+                rows += result.rows
+                failures += result.failures
             except PivotplanError as exc:
                 failed.append(f"{spec} at {t:g} deg: {exc}")
             bar.update()
@@ -873,10 +883,12 @@ def cmd_bench(args) -> int:
             os.environ.setdefault(var, "1")
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = {pool.submit(run_batch, spec, t, settings): (spec, t) for spec, t in jobs}
+            futures = {pool.submit(study_batch, spec, t, settings): (spec, t) for spec, t in jobs}
             for fut in as_completed(futures):
                 try:
-                    rows += fut.result()
+                    result = fut.result()
+                    rows += result.rows
+                    failures += result.failures
                 except Exception as exc:  # one bad batch must not lose the others
                     spec, t = futures[fut]
                     failed.append(f"{spec} at {t:g} deg: {type(exc).__name__}: {exc}")
@@ -884,6 +896,7 @@ def cmd_bench(args) -> int:
     bar.close()
     order = {(object_label(s), float(t)): i for i, (s, t) in enumerate(jobs)}
     rows.sort(key=lambda r: (order[(r.object, r.tilt_limit_deg)], r.planner != "pivoting", r.problem))
+    failures.sort(key=lambda f: (order[(f.object, f.tilt_limit_deg)], f.planner != "pivoting", f.problem_id))
     wall = time.perf_counter() - t0
     summaries = summarize(rows)
     meta = {
@@ -899,10 +912,13 @@ def cmd_bench(args) -> int:
         f"# pivotplan bench\n\n{len(specs)} objects ({', '.join(labels)}), {n} problems per object and tilt "
         f"limit, seed {args.seed}; {wall:.0f} s on {workers} workers."
     )
+    failed_dir = out_dir / FAILED_DIR
+    meta["failed_plans"] = len(failures)
     write_csv(rows, out_dir / "problems.csv")
-    write_summary(summaries, out_dir / "summary.md", header=header)
+    write_summary(summaries, out_dir / "summary.md", header=header, failed_dir=f"{FAILED_DIR}/")
     write_json_summary(summaries, out_dir / "summary.json", meta)
     plots = write_plots(summaries, out_dir)
+    write_failures(failures, failed_dir)  # also clears the plans an earlier run left there
     print(f"{len(rows) // 2} problems x 2 planners in {wall:.0f} s on {workers} workers")
     print("tilt  pivoting  pick-and-place  (solved / problems; check passes; simulated ok)")
     for t in tilts:
@@ -916,7 +932,9 @@ def cmd_bench(args) -> int:
             )
         print(f"{t:4g}  {cells[0]:34s}  {cells[1]}")
     print(
-        f"results in {out_dir}/: problems.csv, summary.md, summary.json" + (", fig6a-d PNG" if plots else "")
+        f"results in {out_dir}/: problems.csv, summary.md, summary.json"
+        + (", fig6a-d PNG" if plots else "")
+        + (f", {FAILED_DIR}/ ({len(failures)} failed plans with their problems)" if failures else "")
     )
     if not plots:
         print("(no plots: matplotlib is not installed; pip install 'pivotplan[viz]')")
@@ -927,20 +945,37 @@ def cmd_bench(args) -> int:
     if not rows:
         print("error: no problem could be posed for these objects and tilt limits", file=sys.stderr)
         return EXIT_INPUT
+
+    def counted(key: str) -> str:
+        total: dict[str, int] = {}
+        for s in summaries:
+            for k, v in getattr(s, key).items():
+                total[k] = total.get(k, 0) + v
+        return ", ".join(f"{v} x {k}" for k, v in sorted(total.items(), key=lambda kv: (-kv[1], kv[0])))
+
     bad = sum(s.solved - s.checked_ok for s in summaries)
     if bad:
         print(
-            f"warning: {bad} solved plans failed the checker (see check_rules in problems.csv)",
+            f"warning: {bad} solved plans failed the checker ({counted('check_rules')}); "
+            "see check_rules in problems.csv",
             file=sys.stderr,
         )
         status = 1
     sim_bad = sum(s.simulated - s.sim_ok for s in summaries)
     if sim_bad:
         print(
-            f"warning: {sim_bad} replayed plans failed in simulation (see sim_ok in problems.csv)",
+            f"warning: {sim_bad} of {sum(s.simulated for s in summaries)} replayed plans failed in "
+            f"simulation ({counted('sim_failures')}); see sim_reason in problems.csv",
             file=sys.stderr,
         )
         status = 1
+    if failures:
+        print(
+            f"warning: the {len(failures)} failed plans and their problems are in {failed_dir}/ "
+            f"({failed_dir}/index.csv says what failed and why); rerun them with "
+            f"`pivotplan check {failed_dir}` or `pivotplan simulate {failed_dir}`",
+            file=sys.stderr,
+        )
     return status
 
 

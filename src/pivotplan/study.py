@@ -9,7 +9,8 @@ The work is split into batches, one per object and tilt limit. A batch depends o
 its object, tilt limit and the study's seed (its random generator is seeded from all
 three), so the results are the same whatever the number of worker processes and the
 order in which batches run. This module does no file output; :mod:`pivotplan.studyreport`
-writes the CSV, the table and the plots.
+writes the CSV, the table, the plots and the failed plans (:func:`study_batch` returns
+every solved plan that failed the checker or its replay, with its problem).
 """
 
 from __future__ import annotations
@@ -20,12 +21,27 @@ import time
 import warnings
 import zlib
 from dataclasses import asdict, dataclass, field, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import PivotplanError, SettingsError
 
-__all__ = ["PAPER", "StudyRow", "StudySettings", "Summary", "run_batch", "summarize"]
+if TYPE_CHECKING:
+    from .planfile import Plan
+
+__all__ = [
+    "PAPER",
+    "BatchResult",
+    "FailedPlan",
+    "StudyRow",
+    "StudySettings",
+    "Summary",
+    "run_batch",
+    "sim_failure_kind",
+    "study_batch",
+    "summarize",
+]
 
 PLANNERS = ("pivoting", "pick_and_place")
 
@@ -88,7 +104,10 @@ class StudyRow:
 
     ``rotation_rad`` and ``translation_m`` are the gripper's motion while it holds
     the object (the paper's Fig. 6b, c); ``check_ok`` is None for unsolved problems;
-    ``sim_ok`` is None unless the plan was replayed.
+    ``sim_ok`` is None unless the plan was replayed. ``sim_reason`` holds the replay's
+    failure reasons in words (``" | "`` between them; empty when the replay succeeded or
+    was not run) and ``sim_failure`` their kinds (:func:`sim_failure_kind`, ``";"``
+    between them), which the summary counts.
     """
 
     object: str
@@ -107,6 +126,8 @@ class StudyRow:
     check_rules: str
     sim_ok: bool | None
     sim_final_error_deg: float | None
+    sim_reason: str = ""
+    sim_failure: str = ""
 
     @classmethod
     def columns(cls) -> list[str]:
@@ -138,7 +159,100 @@ def _level(reason: str | None) -> str:
     return head[:60]
 
 
+#: Kinds of replay failure, by how :mod:`pivotplan.simulate` words its verdict's reasons.
+_SIM_KINDS = (
+    ("the physics diverged", "diverged"),
+    ("the object was lost", "lost"),
+    ("final orientation error", "final orientation error"),
+    ("final position error", "final position error"),
+    ("toppled", "toppled"),
+    ("lost the table", "lost the table"),
+    ("slid", "slid"),
+)
+#: The kind of a replay that could not run at all (it raised).
+REPLAY_ERROR = "replay error"
+
+
+def sim_failure_kind(reason: str) -> str:
+    """The kind of one replay failure reason (``toppled``, ``slid``, ...), for counting.
+
+    A reason the replay words in a new way is kept, cut before its first number.
+    """
+    text = reason.strip()
+    for prefix, kind in _SIM_KINDS:
+        if text.lower().startswith(prefix):
+            return kind
+    head = text.split(":", 1)[0]
+    for i, ch in enumerate(head):
+        if ch.isdigit():
+            head = head[:i]
+            break
+    return head.strip()[:60] or "unknown"
+
+
+@dataclass(frozen=True, eq=False)
+class FailedPlan:
+    """A solved plan that failed the checker or its physics replay, with its problem.
+
+    Attributes
+    ----------
+    object : str
+    tilt_limit_deg : float
+    problem_id : str
+    planner : str
+    problem : dict
+        The problem (``pivotplan.problem/1``).
+    plan : Plan
+        The plan; its ``object.mesh`` is an absolute path, so that ``pivotplan check``
+        and ``pivotplan simulate`` run on the saved file from any folder.
+    check_rules : str
+        Rules the checker found broken (``";"`` between them); empty when it passed.
+    sim_reason : str
+        Why the replay failed; empty when it succeeded or did not run.
+    """
+
+    object: str
+    tilt_limit_deg: float
+    problem_id: str
+    planner: str
+    problem: dict
+    plan: Plan
+    check_rules: str
+    sim_reason: str
+
+    @property
+    def failed_check(self) -> bool:
+        return bool(self.check_rules)
+
+    @property
+    def failed_sim(self) -> bool:
+        return bool(self.sim_reason)
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What :func:`study_batch` returns: the CSV rows and the plans that failed."""
+
+    rows: list[StudyRow]
+    failures: list[FailedPlan] = field(default_factory=list)
+
+
+def _standalone(plan):
+    """The plan with its mesh path made absolute (it is read from another folder)."""
+    from pathlib import Path
+
+    mesh = (plan.object or {}).get("mesh")
+    if not mesh:
+        return plan
+    return dataclasses.replace(plan, object={**plan.object, "mesh": str(Path(mesh).resolve())})
+
+
 def run_batch(spec: str, tilt: float, settings: StudySettings) -> list[StudyRow]:
+    """The rows of :func:`study_batch` (the failed plans dropped)."""
+    return study_batch(spec, tilt, settings).rows
+
+
+def study_batch(spec: str, tilt: float, settings: StudySettings) -> BatchResult:
     """Sample, plan, check (and replay) one object's problems at one tilt limit.
 
     Parameters
@@ -151,8 +265,9 @@ def run_batch(spec: str, tilt: float, settings: StudySettings) -> list[StudyRow]
 
     Returns
     -------
-    list of StudyRow
-        Two rows per problem (one per planner), in problem order.
+    BatchResult
+        ``rows``: two per problem (one per planner), in problem order. ``failures``:
+        every solved plan that failed the checker or its replay, with its problem.
     """
     from .api import prepare
     from .check import check_plan
@@ -174,10 +289,13 @@ def run_batch(spec: str, tilt: float, settings: StudySettings) -> list[StudyRow]
         except ValueError:
             unsampled.append(pid)  # no orientation with a feasible grasp in 1000 draws
             continue
-        problems.append(dataclasses.replace(prob, id=pid))
+        # The id in the problem's own dict too: it is written into plans and problem files.
+        raw = {**prob.raw, "id": pid} if prob.raw is not None else None
+        problems.append(dataclasses.replace(prob, id=pid, raw=raw))
     V, F = model.mesh.vertices, model.mesh.faces
     rows: list[StudyRow] = []
     solved_plans: dict[str, list] = {p: [] for p in PLANNERS}
+    by_row: dict[int, tuple] = {}  # row index -> (problem, plan) of every solved plan
     for planner in PLANNERS:
         ctx = PlanningContext(model)
         for prob in problems:
@@ -190,6 +308,7 @@ def run_batch(spec: str, tilt: float, settings: StudySettings) -> list[StudyRow]
                 report = check_plan(p, V, F)
                 ok, rules = report.ok, ";".join(sorted(report.by_rule()))
                 solved_plans[planner].append((len(rows), p))
+                by_row[len(rows)] = (prob, p)
             rows.append(
                 StudyRow(
                     object=name,
@@ -252,15 +371,40 @@ def run_batch(spec: str, tilt: float, settings: StudySettings) -> list[StudyRow]
                         r = simulate_plan(p, V, F)
                     except PivotplanError as exc:  # the replay could not run: a failure, said so
                         rows[row_index] = _replace(
-                            rows[row_index], sim_ok=False, check_rules=f"sim: {exc}"[:200]
+                            rows[row_index],
+                            sim_ok=False,
+                            sim_reason=f"the replay could not run: {exc}"[:300],
+                            sim_failure=REPLAY_ERROR,
                         )
                         continue
+                    reasons = [str(x) for x in r.reasons] if not r.success else []
+                    if not r.success and not reasons:
+                        reasons = ["the replay failed (no reason given)"]
+                    kinds = list(dict.fromkeys(sim_failure_kind(x) for x in reasons))
                     rows[row_index] = _replace(
                         rows[row_index],
                         sim_ok=r.success,
                         sim_final_error_deg=round(r.final_orientation_error_deg, 4),
+                        sim_reason=" | ".join(reasons),
+                        sim_failure=";".join(kinds),
                     )
-    return rows
+    failures = []
+    for i, (prob, p) in by_row.items():
+        row = rows[i]
+        if row.check_ok is False or row.sim_ok is False:
+            failures.append(
+                FailedPlan(
+                    object=name,
+                    tilt_limit_deg=float(tilt),
+                    problem_id=prob.id,
+                    planner=row.planner,
+                    problem=prob.to_dict(),
+                    plan=_standalone(p),
+                    check_rules=row.check_rules if row.check_ok is False else "",
+                    sim_reason=row.sim_reason if row.sim_ok is False else "",
+                )
+            )
+    return BatchResult(rows, failures)
 
 
 def _replace(row: StudyRow, **changes) -> StudyRow:
@@ -274,6 +418,9 @@ class Summary:
     """Metrics of one planner at one tilt limit (the paper's Fig. 6 quantities).
 
     Means over solved problems for motions and regrasps; planning time over all.
+    ``sim_failed`` counts the replays that failed and ``sim_failures`` their reasons by
+    kind (a replay with two reasons counts under both); ``check_rules`` counts, per
+    broken rule, the solved plans that failed the checker with it.
     """
 
     planner: str
@@ -291,6 +438,9 @@ class Summary:
     simulated: int
     sim_ok: int
     failed_levels: dict = field(default_factory=dict)
+    sim_failed: int = 0
+    sim_failures: dict = field(default_factory=dict)
+    check_rules: dict = field(default_factory=dict)
 
     @property
     def solved_share(self) -> float:
@@ -317,6 +467,16 @@ def summarize(rows: list[StudyRow]) -> list[Summary]:
                 return float(np.mean([getattr(r, attr) for r in ok])) if ok else float("nan")
 
             sims = [r for r in ok if r.sim_ok is not None]
+            sim_failures: dict[str, int] = {}
+            for r in sims:
+                if r.sim_ok is False:
+                    for kind in filter(None, (r.sim_failure or "unknown").split(";")):
+                        sim_failures[kind] = sim_failures.get(kind, 0) + 1
+            rules: dict[str, int] = {}
+            for r in ok:
+                if r.check_ok is False:
+                    for rule in filter(None, r.check_rules.split(";")):
+                        rules[rule] = rules.get(rule, 0) + 1
             out.append(
                 Summary(
                     planner=planner,
@@ -334,6 +494,9 @@ def summarize(rows: list[StudyRow]) -> list[Summary]:
                     simulated=len(sims),
                     sim_ok=sum(1 for r in sims if r.sim_ok),
                     failed_levels=levels,
+                    sim_failed=sum(1 for r in sims if r.sim_ok is False),
+                    sim_failures=dict(sorted(sim_failures.items(), key=lambda kv: (-kv[1], kv[0]))),
+                    check_rules=dict(sorted(rules.items(), key=lambda kv: (-kv[1], kv[0]))),
                 )
             )
     return out

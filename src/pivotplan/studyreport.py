@@ -1,4 +1,5 @@
-"""Files of a study run: per-problem CSV, a Markdown summary and Fig. 6-style plots.
+"""Files of a study run: per-problem CSV, a Markdown summary, Fig. 6-style plots, and
+the solved plans that failed the checker or their replay (``failed/``).
 
 The plots need matplotlib (the ``viz`` extra); without it the CSV and the summary are
 still written.
@@ -12,9 +13,23 @@ import math
 from pathlib import Path
 
 from ._files import atomic_output
-from .study import PAPER, PLANNERS, StudyRow, Summary
+from .study import PAPER, PLANNERS, FailedPlan, StudyRow, Summary
 
-__all__ = ["read_rows", "write_csv", "write_plots", "write_summary"]
+__all__ = ["FAILED_DIR", "read_rows", "write_csv", "write_failures", "write_plots", "write_summary"]
+
+#: The folder, inside a study's output folder, of the plans that failed.
+FAILED_DIR = "failed"
+_INDEX_COLUMNS = (
+    "object",
+    "tilt_limit_deg",
+    "problem",
+    "planner",
+    "failed",
+    "check_rules",
+    "sim_reason",
+    "plan_file",
+    "problem_file",
+)
 
 LABEL = {"pivoting": "pivoting", "pick_and_place": "pick-and-place"}
 
@@ -38,6 +53,79 @@ def write_csv(rows: list[StudyRow], path: Path) -> Path:
     return Path(path)
 
 
+def _safe_name(text: str) -> str:
+    """A file name from a problem id or planner (letters, digits, ``-``, ``_``, ``.``)."""
+    out = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in str(text)).strip(".")
+    return out or "problem"
+
+
+def _clear_failures(folder: Path) -> None:
+    """Remove the files an earlier run left in ``folder`` (only the kinds written here)."""
+    if not folder.is_dir():
+        return
+    for f in [*folder.glob("*.json"), *(folder / "problems").glob("*.json"), folder / "index.csv"]:
+        if f.is_file():
+            f.unlink()
+    for d in (folder / "problems", folder):
+        try:
+            d.rmdir()  # only when empty: anything else in it stays
+        except OSError:
+            pass
+
+
+def write_failures(failures: list[FailedPlan], folder: Path) -> list[Path]:
+    """Write every failed plan with its problem, so that it can be checked or replayed alone.
+
+    In ``folder``: ``<problem>-<planner>.json``, the plan (``pivotplan.plan/1``; its mesh
+    path is absolute), for ``pivotplan check`` and ``pivotplan simulate`` (either takes
+    the folder); ``problems/<problem>.json``, its problem (``pivotplan.problem/1``), for
+    ``pivotplan plan --problems``, in a subfolder so that the folder holds only plans;
+    ``index.csv``, one row per plan: what failed (``check``, ``sim`` or both) and why.
+    Files of an earlier run are removed first; with no failures the folder is removed
+    when nothing else is in it.
+
+    Returns
+    -------
+    list of Path
+        The plan files written.
+    """
+    folder = Path(folder)
+    _clear_failures(folder)
+    if not failures:
+        return []
+    import io
+
+    (folder / "problems").mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=_INDEX_COLUMNS)
+    w.writeheader()
+    plans = []
+    written_problems: set[str] = set()
+    for f in failures:
+        pid = _safe_name(f.problem_id)
+        plan_name = f"{pid}-{_safe_name(f.planner)}.json"
+        problem_name = f"problems/{pid}.json"
+        plans.append(f.plan.save(folder / plan_name))
+        if problem_name not in written_problems:  # one file per problem, whichever planner failed
+            _atomic_write(folder / problem_name, json.dumps(f.problem, indent=1) + "\n")
+            written_problems.add(problem_name)
+        w.writerow(
+            {
+                "object": f.object,
+                "tilt_limit_deg": f.tilt_limit_deg,
+                "problem": f.problem_id,
+                "planner": f.planner,
+                "failed": "+".join(k for k, bad in (("check", f.failed_check), ("sim", f.failed_sim)) if bad),
+                "check_rules": f.check_rules,
+                "sim_reason": f.sim_reason,
+                "plan_file": plan_name,
+                "problem_file": problem_name,
+            }
+        )
+    _atomic_write(folder / "index.csv", buf.getvalue())
+    return plans
+
+
 def read_rows(path: Path) -> list[dict]:
     """The CSV back as dicts of strings (for tests and notebooks)."""
     with open(path, newline="") as f:
@@ -48,8 +136,18 @@ def _fmt(x: float, digits: int = 2) -> str:
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
 
 
-def write_summary(summaries: list[Summary], path: Path, *, header: str = "") -> Path:
-    """A Markdown report: our figures beside the paper's, per tilt limit."""
+def _counts(d: dict) -> str:
+    return ", ".join(f"{v} x {k}" for k, v in d.items()) or "-"
+
+
+def write_summary(
+    summaries: list[Summary], path: Path, *, header: str = "", failed_dir: str | None = None
+) -> Path:
+    """A Markdown report: our figures beside the paper's, per tilt limit.
+
+    ``failed_dir``, the folder of the failed plans relative to the report, is named in
+    its "Failed plans" section.
+    """
     by = {(s.planner, s.tilt_limit_deg): s for s in summaries}
     tilts = sorted({s.tilt_limit_deg for s in summaries})
     paper_solved = dict(zip(PAPER["tilts"], zip(*PAPER["solved"].values(), strict=True), strict=True))
@@ -118,6 +216,7 @@ def write_summary(summaries: list[Summary], path: Path, *, header: str = "") -> 
         f"The paper: {PAPER['mean_ms']:g} ms mean per problem (single-thread MATLAB, Xeon 3.1 GHz).",
         "",
     ]
+    lines += _failed_section(summaries, tilts, by, failed_dir)
     levels: dict[str, int] = {}
     for s in summaries:
         if s.planner == "pivoting":
@@ -129,6 +228,41 @@ def write_summary(summaries: list[Summary], path: Path, *, header: str = "") -> 
         lines.append("")
     _atomic_write(Path(path), "\n".join(lines))
     return Path(path)
+
+
+def _failed_section(summaries, tilts, by, failed_dir) -> list[str]:
+    """Per tilt limit and planner: plans failing the checker and replays failing, and why."""
+    bad_check = sum(s.solved - s.checked_ok for s in summaries)
+    bad_sim = sum(s.sim_failed for s in summaries)
+    replayed = sum(s.simulated for s in summaries)
+    lines = ["## Failed plans", ""]
+    if not bad_check and not bad_sim:
+        lines += [f"No solved plan failed the checker, and none of the {replayed} replays failed.", ""]
+        return lines
+    where = (
+        f" Each one is in `{failed_dir}` with its problem (`{failed_dir.rstrip('/')}/problems/`); "
+        f"`pivotplan check {failed_dir}` and `pivotplan simulate {failed_dir}` rerun them, and "
+        f"`{failed_dir.rstrip('/')}/index.csv` lists what failed."
+        if failed_dir
+        else ""
+    )
+    lines += [
+        f"{bad_check} solved plans failed the checker and {bad_sim} of {replayed} replays failed "
+        f"in simulation.{where}",
+        "",
+        "| tilt limit | planner | failed check | broken rules | replays failed | why the replays failed |",
+        "|---|---|---|---|---|---|",
+    ]
+    for t in tilts:
+        for planner in PLANNERS:
+            s = by.get((planner, t))
+            if s and (s.solved - s.checked_ok or s.sim_failed):
+                lines.append(
+                    f"| {t:g} | {LABEL[planner]} | {s.solved - s.checked_ok}/{s.solved} | "
+                    f"{_counts(s.check_rules)} | {s.sim_failed}/{s.simulated} | {_counts(s.sim_failures)} |"
+                )
+    lines.append("")
+    return lines
 
 
 def write_plots(summaries: list[Summary], out_dir: Path) -> list[Path]:
