@@ -187,37 +187,51 @@ def test_robustness_switch_is_recorded(mug):
     assert p.settings["robust"] is False
 
 
-def _least_contact_lever(plans, vertices, D):
-    """Smallest horizontal distance, in the pivot plane, from the grasp axis to the
-    real mesh's lowest point over every pivot waypoint of ``plans``, in diagonals."""
+def _pivot_levers(plans, vertices, com):
+    """Per pivot waypoint of ``plans``: the horizontal distance, in the pivot plane, from
+    the grasp axis to the real mesh's lowest point, and the table normal force it needs
+    (``|Q_x - C_x| / |Q_x - O_x|`` object weights); ``(k, 2)``."""
     from pivotplan.rotations import matrix_from_quaternion
 
-    least = np.inf
+    out = []
+    D = float(np.linalg.norm(np.ptp(vertices, axis=0)))
     for p in plans:
         for w in p.waypoints:
             if w.mode != "pivot":
                 continue
-            V_w = vertices @ matrix_from_quaternion(w.object_quat_wxyz).T + w.object_pos
+            R = matrix_from_quaternion(w.object_quat_wxyz)
+            V_w = vertices @ R.T + w.object_pos
             axis = matrix_from_quaternion(w.gripper_quat_wxyz)[:, 0]
             x_p = np.cross(axis, [0.0, 0.0, 1.0])
             x_p /= np.linalg.norm(x_p)
             low = V_w[:, 2] <= V_w[:, 2].min() + 1e-9 * D
-            least = min(least, float(np.abs((V_w[low] - w.gripper_pos) @ x_p).min()) / D)
-    return least
+            lever = float(np.abs((V_w[low] - w.gripper_pos) @ x_p).min())
+            arm = abs(float((R @ com + w.object_pos - w.gripper_pos) @ x_p))
+            out.append((lever, arm / lever))
+    return np.array(out).reshape(-1, 2)
 
 
-def test_lever_margin_keeps_the_contact_away_from_under_the_axis():
+def test_pivots_keep_the_contact_away_from_under_the_axis():
     # On the Dex-Net endstop holder, condition (3) alone runs pivots until the real
-    # contact is a few 0.01% of the diagonal from under the grasp axis (the table force
-    # grows as 1/lever, and in physics the object can swing past the plan). A lever
-    # margin of 2% of D must hold on the ORIGINAL mesh at every pivot waypoint.
-    m, bare = solved_dexnet_plans("endstop_holder", 10, 40.0, 1)
-    D = m.mesh.diagonal
-    assert bare and bare[0].settings["lever_margin"] == 0.0
-    assert _least_contact_lever(bare, m.mesh.vertices, D) < 0.005
-    ctx = PlanningContext(m, PlannerSettings(lever_margin=0.02 * D))
+    # contact is a few 0.01% of the diagonal from under the grasp axis: the table force
+    # grows as 1/lever, and in physics the object swung past the plan. The defaults
+    # bound that force (10 weights); a lever margin of 2% of D must hold on the
+    # ORIGINAL mesh at every pivot waypoint.
+    m, _ = solved_dexnet_plans("endstop_holder", 1, 40.0, 1)
+    D, com = m.mesh.diagonal, m.mesh.com
     probs = sample_problems(m, 10, tilt_limit_deg=40.0, rng=np.random.default_rng(1))
-    plans = [p for p in (plan(m, pr, context=ctx) for pr in probs) if p.solved]
+
+    def solve(**kw):
+        ctx = PlanningContext(m, PlannerSettings(**kw))
+        return [p for p in (plan(m, pr, context=ctx) for pr in probs) if p.solved]
+
+    bare = solve(max_normal_force=np.inf, height_error=0.0, grasp_margin=0.0)
+    assert bare and bare[0].settings["max_normal_force"] is None
+    assert _pivot_levers(bare, m.mesh.vertices, com)[:, 0].min() < 0.005 * D
+    default = solve()
+    assert len(default) >= 5 and default[0].settings["max_normal_force"] == 10.0
+    assert _pivot_levers(default, m.mesh.vertices, com)[:, 1].max() <= 10.0
+    plans = solve(lever_margin=0.02 * D)
     assert len(plans) >= 5
     assert plans[0].settings["lever_margin"] == pytest.approx(0.02 * D)
-    assert _least_contact_lever(plans, m.mesh.vertices, D) >= 0.0199
+    assert _pivot_levers(plans, m.mesh.vertices, com)[:, 0].min() >= 0.0199 * D

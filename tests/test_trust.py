@@ -49,7 +49,9 @@ def _solved_and_checked(tmp_path, name, size, *, tilts, seeds, n):
                     report = check_plan(p, model.mesh.vertices, model.mesh.faces)
                     if not report.ok:
                         v = report.violations[0]
-                        bad.append(f"{prob.id} tilt {tilt} seed {seed}: {v.rule} at {v.waypoint}: {v.message}")
+                        bad.append(
+                            f"{prob.id} tilt {tilt} seed {seed}: {v.rule} at {v.waypoint}: {v.message}"
+                        )
     return solved, bad
 
 

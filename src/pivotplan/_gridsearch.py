@@ -185,6 +185,7 @@ def _fill_column(
     com_margin,
     grasp_margin,
     lever_margin,
+    max_force,
     tie,
     band,
     low_off,
@@ -252,8 +253,18 @@ def _fill_column(
         for a in range(3):
             q_x += plane_x[a] * (Rj[a, 0] * center[0] + Rj[a, 1] * center[1] + Rj[a, 2] * center[2])
             c_x += plane_x[a] * (Rj[a, 0] * com[0] + Rj[a, 1] * com[1] + Rj[a, 2] * com[2])
-        st = (q_x - grasp_margin > max(c_x + com_margin, x_hi + lever_margin)) or (
-            q_x + grasp_margin < min(c_x - com_margin, x_lo - lever_margin)
+        # mechanics.stable_pivot: condition (3) with margins, a lever of at least
+        # lever_margin and a table normal force of at most max_force weights.
+        lever_r = (q_x - grasp_margin) - x_hi
+        lever_l = x_lo - (q_x + grasp_margin)
+        st = (
+            q_x - grasp_margin > c_x + com_margin
+            and lever_r > lever_margin
+            and lever_r * max_force >= (q_x + grasp_margin) - (c_x - com_margin)
+        ) or (
+            q_x + grasp_margin < c_x - com_margin
+            and lever_l > lever_margin
+            and lever_l * max_force >= (c_x + com_margin) - (q_x - grasp_margin)
         )
     stable[j] = st
     goal_set = goal_cells.shape[0] > 0
@@ -310,6 +321,7 @@ def grid_search(
     row_lo,
     edges,
     tie,
+    max_force,
 ):
     """Least-gripper-rotation path on the grid, one direction of object rotation.
 
@@ -355,6 +367,8 @@ def grid_search(
     tie : float
         Height band of the contact set above the lowest point, metres (see
         ``mechanics.CONTACT_TIE_FRACTION``).
+    max_force : float
+        Largest table normal force while pivoting, object weights (inf: no bound).
 
     Returns
     -------
@@ -394,6 +408,7 @@ def grid_search(
         com_margin,
         grasp_margin,
         lever_margin,
+        max_force,
         tie,
         band,
         low_off,
@@ -573,7 +588,7 @@ def grid_search(
 
 @njit(cache=True)
 def integrate_positions(
-    R_obj, contact, z_off, grasp_center, slide, jam, friction, min_ratio, centre, slide_step, t0
+    R_obj, contact, z_off, grasp_center, slide, jam, friction, friction_hi, min_ratio, centre, slide_step, t0
 ):
     """Object positions along a held segment resting on the table (top level).
 
@@ -600,7 +615,9 @@ def integrate_positions(
     jam : (n, c, 3) float
         ``n = a x (O - Q)`` (world) for c corners O of the contact set of the state
         each motion starts from.
-    friction : float
+    friction, friction_hi : float
+        The interval the friction coefficient is known within (equal: known exactly);
+        the ratio is linear in mu, so a slide must pass at both ends.
     min_ratio : float
     centre : (2,) float
     slide_step : float
@@ -637,7 +654,11 @@ def integrate_positions(
                 for j in range(jam.shape[1]):
                     nz = jam[k, j, 2]
                     vn = (dx * jam[k, j, 0] + dy * jam[k, j, 1]) / dist
-                    if nz == 0.0 or (nz - friction * vn) / nz < min_ratio:
+                    if (
+                        nz == 0.0
+                        or (nz - friction * vn) / nz < min_ratio
+                        or (nz - friction_hi * vn) / nz < min_ratio
+                    ):
                         ok = False
                         break
             if ok:

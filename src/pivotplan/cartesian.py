@@ -77,7 +77,7 @@ def place_on_table(
     *,
     workspace_min: np.ndarray,
     workspace_max: np.ndarray,
-    friction: float,
+    friction: float | tuple[float, float],
     hausdorff: float,
     robust: bool,
     slide_step: float,
@@ -92,6 +92,9 @@ def place_on_table(
     modes : tuple of str
     start_xy : (2,) float
         Gripper xy at state 0.
+    friction : float or (lo, hi)
+        Table friction, or the interval it is known within (a slide must be possible
+        for every value in it).
     slide_step : float
         Largest gripper move towards the workspace centre per sliding state, metres.
     tie : float
@@ -130,6 +133,8 @@ def place_on_table(
             slide[sel + 1] = True
     from ._gridsearch import integrate_positions
 
+    mu_lo, mu_hi = (float(friction), float(friction)) if np.isscalar(friction) else map(float, friction)
+
     t = integrate_positions(
         np.ascontiguousarray(R_obj),
         np.ascontiguousarray(contact),
@@ -137,7 +142,8 @@ def place_on_table(
         np.ascontiguousarray(m, dtype=float),
         slide,
         jam,
-        float(friction),
+        float(mu_lo),
+        float(mu_hi),
         SLIDE_MIN_RATIO,
         np.ascontiguousarray(centre, dtype=float),
         float(slide_step),

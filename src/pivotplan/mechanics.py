@@ -28,6 +28,7 @@ __all__ = [
     "contact_sets",
     "hull_edges",
     "jam_vectors",
+    "lever_for_height_error",
     "pivot_plane",
     "slide_allowed",
     "stable_pivot",
@@ -169,6 +170,31 @@ def hull_edges(faces: np.ndarray) -> np.ndarray:
     return np.unique(e, axis=0)
 
 
+def lever_for_height_error(height_error: float, gravity_share: float, pivot_error_deg: float) -> float:
+    """Least horizontal distance between grasp axis and contact for a height error (m).
+
+    While pivoting, the object's angle is set by the height of the grasp axis over the
+    table: raising the axis by dz turns the object about it until the contact is back
+    on the table, by ``dz / (s L)`` radians for a contact at horizontal distance L from
+    the axis in the pivot plane (s = |axis x Z|: a tilted axis moves the contact less
+    per radian). Keeping that angle within ``pivot_error_deg`` needs
+    ``L >= dz / (s tan(pivot_error))``.
+
+    Parameters
+    ----------
+    height_error : float
+        Error of the axis height over the table, metres (robot accuracy, table height,
+        the grasp's height on the object).
+    gravity_share : float
+        s = |axis x Z|, in (0, 1].
+    pivot_error_deg : float
+        Largest object-angle error accepted while pivoting, degrees.
+    """
+    if height_error <= 0.0 or gravity_share <= 0.0:
+        return 0.0
+    return float(height_error / (gravity_share * np.tan(np.radians(pivot_error_deg))))
+
+
 def stable_pivot(
     q_x: np.ndarray,
     c_x: np.ndarray,
@@ -177,6 +203,7 @@ def stable_pivot(
     com_margin: float = 0.0,
     grasp_margin: float = 0.0,
     lever_margin: float = 0.0,
+    max_normal_force: float = np.inf,
 ) -> np.ndarray:
     """Condition (3) for every possible contact, centre of mass and grasp point.
 
@@ -188,19 +215,34 @@ def stable_pivot(
     com_margin, grasp_margin : float
         Uncertainty radii of the centre of mass and the grasp position, metres.
     lever_margin : float
-        Smallest horizontal distance between the grasp axis and any contact, metres.
-        As it goes to zero the table's normal force, ``W |Q_x - C_x| / |Q_x - O_x|``,
-        grows without bound, and a height error dz of the axis turns the object by
-        ``dz / |Q_x - O_x|`` about it: the table no longer holds the angle.
+        Smallest horizontal distance between the grasp axis and any contact, metres
+        (see :func:`lever_for_height_error`): a height error dz of the axis turns the
+        object by ``dz / |Q_x - O_x|`` about it.
+    max_normal_force : float
+        Largest table normal force, in object weights. With the hinge free about the
+        axis, moments about it give ``N = W |Q_x - C_x| / |Q_x - O_x|`` (for any axis
+        tilt: gravity and the normal force are both vertical), which grows without
+        bound as the contact nears the axis; the gripper must push the object down by
+        ``N - W`` through its pinch. Required for the worst contact, centre of mass
+        and grasp point.
 
     Returns
     -------
     (k,) bool
         True where Q lies strictly on one side of both O and C, for all O, C, Q in
-        their sets: ``Q_x > max(C_x, O_x + lever)`` or ``Q_x < min(C_x, O_x - lever)``.
+        their sets, at least ``lever_margin`` from every O, and with the normal force
+        within bounds: ``Q_x > max(C_x, O_x + lever)`` or ``Q_x < min(C_x, O_x - lever)``.
     """
-    right = q_x - grasp_margin > np.maximum(c_x + com_margin, contacts.x_hi + lever_margin)
-    left = q_x + grasp_margin < np.minimum(c_x - com_margin, contacts.x_lo - lever_margin)
+    k = float(max_normal_force)
+    lever_r = (q_x - grasp_margin) - contacts.x_hi  # worst lever, Q right of every O
+    arm_r = (q_x + grasp_margin) - (c_x - com_margin)  # worst gravity arm
+    lever_l = contacts.x_lo - (q_x + grasp_margin)
+    arm_l = (c_x + com_margin) - (q_x - grasp_margin)
+    right = (q_x - grasp_margin > c_x + com_margin) & (lever_r > lever_margin)
+    left = (q_x + grasp_margin < c_x - com_margin) & (lever_l > lever_margin)
+    if np.isfinite(k):
+        right &= lever_r * k >= arm_r
+        left &= lever_l * k >= arm_l
     return right | left
 
 
@@ -237,7 +279,9 @@ def jam_vectors(q_x: np.ndarray, q_y: np.ndarray, contacts: ContactSet, plane: P
     return np.cross(np.asarray(axis, dtype=float), d)
 
 
-def slide_allowed(jam: np.ndarray, v: np.ndarray, friction: float, min_ratio: float = 0.0) -> np.ndarray:
+def slide_allowed(
+    jam: np.ndarray, v: np.ndarray, friction: float | tuple[float, float], min_ratio: float = 0.0
+) -> np.ndarray:
     """Whether the contact may slide in horizontal direction ``v`` (see :func:`jam_vectors`).
 
     Parameters
@@ -245,7 +289,9 @@ def slide_allowed(jam: np.ndarray, v: np.ndarray, friction: float, min_ratio: fl
     jam : (k, c, 3) float
     v : (k, 2) or (2,) float
         Horizontal sliding direction of the contact (normalised here).
-    friction : float
+    friction : float or (lo, hi)
+        The friction coefficient, or the interval it is known within: the ratio is
+        linear in mu, so it holds for the interval if it holds at both ends.
     min_ratio : float
         Required ``(n_z - mu v.n) / n_z``: the normal force while sliding is at most
         ``1 / min_ratio`` times the static one.
@@ -258,6 +304,9 @@ def slide_allowed(jam: np.ndarray, v: np.ndarray, friction: float, min_ratio: fl
     v = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
     nz = jam[..., 2]
     vn = jam[..., 0] * v[:, None, 0] + jam[..., 1] * v[:, None, 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(nz != 0.0, (nz - friction * vn) / nz, -np.inf)
-    return np.all(ratio >= max(min_ratio, 1e-12), axis=1)
+    ok = np.ones(jam.shape[0], dtype=bool)
+    for mu in np.atleast_1d(np.asarray(friction, dtype=float)):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(nz != 0.0, (nz - mu * vn) / nz, -np.inf)
+        ok &= np.all(ratio >= max(min_ratio, 1e-12), axis=1)
+    return ok

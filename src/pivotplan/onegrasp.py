@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mechanics import pivot_plane
+from .mechanics import lever_for_height_error, pivot_plane
 from .rotations import matrix_from_axis_angle
 
 __all__ = ["GraspFrame", "Motion", "OneGraspResult", "plan_pick_and_place", "plan_pivoting"]
@@ -132,11 +132,15 @@ class Limits:
     z_max: float
     table_clearance: float
     friction: float
+    friction_range: tuple[float, float]
     hausdorff: float
     robust: bool
     com_margin: float
     grasp_margin: float
     lever_margin: float
+    height_error: float
+    pivot_error_deg: float
+    max_normal_force: float
     min_gravity_share: float
     max_turn_deg: int
     contact_tie: float = 0.0  # metres: points this close to the lowest also touch
@@ -271,6 +275,10 @@ def plan_pivoting(
     goal_lookup = _lookup(goal_table, frac) if goal_table is not None else None
     J = lim.max_turn_deg
     gravity_ok = plane.s >= lim.min_gravity_share
+    # The axis height error's share of the lever depends on how tilted this axis is.
+    lever = max(
+        float(lim.lever_margin), lever_for_height_error(lim.height_error, plane.s, lim.pivot_error_deg)
+    )
     # Writable copies: the compiled kernel is typed on writable arrays (cached models
     # are read-only), and one signature avoids a second compilation.
     ref = np.array(gf.reference, dtype=float)
@@ -325,7 +333,7 @@ def plan_pivoting(
             ctx.com,
             float(lim.com_margin),
             float(lim.grasp_margin),
-            float(lim.lever_margin),
+            lever,
             band,
             low_off,
             free_table,
@@ -334,6 +342,7 @@ def plan_pivoting(
             int(lo),
             ctx.simplified_edges,
             float(lim.contact_tie),
+            float(lim.max_normal_force),
         )
         reached += n_reached
         code2 = code or code2

@@ -53,7 +53,14 @@ class PlannerSettings:
     tilt_limit_deg : float
         Used when a problem has no ``tilt_limit_deg``.
     friction_table : float
-        Coulomb friction between object and table (Theorem 2).
+        Coulomb friction between object and table (Theorem 2), the nominal value
+        written to plans.
+    friction_range : (lo, hi) or None
+        The interval the table friction is known within; every decision that friction
+        makes (where the contact may slide, Theorem 2) must hold for all of it. None:
+        ``friction_table`` within +-40% (the paper's robot failed on a friction it
+        underestimated, Sec. V-B; rubber, plastics and metals on a table span 0.3-0.7
+        for a nominal 0.5). ``(mu, mu)`` trusts the value.
     workspace_min, workspace_max : (3,) float or None
         Box the gripper origin stays in, world frame; None means ``(-D, -D, 0)`` and
         ``(D, D, 2 D)`` for an object of bounding-box diagonal D.
@@ -66,10 +73,28 @@ class PlannerSettings:
         that keeps the object on the table (with none, a grasp axis almost through
         the centre of mass passes and the object swings in physics).
     grasp_margin : float
-        Uncertainty of the grasp position, metres.
+        Uncertainty of the grasp position on the object, metres (default 0.5 mm: a
+        calibrated camera and arm place fingertips within about that).
+    height_error : float
+        Error of the grasp axis height over the table, metres (default 0.5 mm: arm
+        accuracy, table height, the grasp's height on the object). While pivoting it
+        turns the object by ``dz / (s L)`` for a contact L from under the axis, so it
+        sets the least lever (see ``mechanics.lever_for_height_error``).
+    pivot_error_deg : float
+        The object-angle error that ``height_error`` may cause while pivoting, degrees
+        (default 5, the replay's final-error threshold: a pivot that ends in a roll
+        keeps its error).
+    max_normal_force : float
+        Largest table normal force while pivoting, in object weights (default 10):
+        ``N = W |Q_x - C_x| / |Q_x - O_x|`` grows without bound as the contact nears the
+        axis, and the gripper pushes the object down by ``N - W`` through its pinch
+        (a 20 N pinch with pad friction 0.5 carries 9 weights of a 200 g part). In the
+        replay a 5 cm box's angle error was 0.2 degree at N = 7 W, 0.6 at 11 W, 3 at
+        25 W, and the box was lost beyond.
     lever_margin : float
         Smallest horizontal distance, in the pivot plane, between the grasp axis and
-        any possible contact while pivoting, metres (default 0: condition (3) only).
+        any possible contact while pivoting, metres, on top of what ``height_error``
+        and ``max_normal_force`` require (default 0).
         Condition (3) alone lets a pivot run until the contact is right under the
         axis. There the table's normal force, ``W |Q_x - C_x| / |Q_x - O_x|``, grows
         without bound and a height error dz of the axis turns the object by
@@ -96,12 +121,16 @@ class PlannerSettings:
 
     tilt_limit_deg: float = 40.0
     friction_table: float = 0.5
+    friction_range: tuple[float, float] | None = None
     workspace_min: tuple[float, float, float] | None = None
     workspace_max: tuple[float, float, float] | None = None
     robust: bool = True
     com_margin: float | None = None
-    grasp_margin: float = 0.0
+    grasp_margin: float = 0.0005
     lever_margin: float = 0.0
+    height_error: float = 0.0005
+    pivot_error_deg: float = 5.0
+    max_normal_force: float = 10.0
     table_clearance: float = 0.0
     lift_clearance: float | None = None
     slide_step: float | None = None
@@ -117,6 +146,22 @@ class PlannerSettings:
             raise SettingsError(f"friction_table must be > 0, got {self.friction_table}")
         if (self.workspace_min is None) != (self.workspace_max is None):
             raise SettingsError("give both workspace_min and workspace_max, or neither")
+        if self.friction_range is not None:
+            fr = np.asarray(self.friction_range, dtype=float)
+            if fr.shape != (2,) or not np.all(np.isfinite(fr)) or not 0 < fr[0] <= fr[1]:
+                raise SettingsError(
+                    f"friction_range must be two numbers 0 < lo <= hi, got {self.friction_range!r}"
+                )
+            if not fr[0] - 1e-12 <= self.friction_table <= fr[1] + 1e-12:
+                raise SettingsError(
+                    f"friction_table {self.friction_table} lies outside friction_range {fr.tolist()}"
+                )
+        if not (np.isfinite(self.pivot_error_deg) and 0 < self.pivot_error_deg < 90):
+            raise SettingsError(f"pivot_error_deg must be within (0, 90), got {self.pivot_error_deg!r}")
+        if not self.max_normal_force >= 1:  # inf allowed: no bound
+            raise SettingsError(
+                f"max_normal_force must be >= 1 object weight (inf: no bound), got {self.max_normal_force!r}"
+            )
         if self.workspace_min is not None:
             lo = np.asarray(self.workspace_min, dtype=float)
             hi = np.asarray(self.workspace_max, dtype=float)
@@ -131,6 +176,7 @@ class PlannerSettings:
             "com_margin",
             "grasp_margin",
             "lever_margin",
+            "height_error",
             "table_clearance",
             "lift_clearance",
             "slide_step",
@@ -167,6 +213,12 @@ class PlanningContext:
         self.lift_clearance = s.lift_clearance if s.lift_clearance is not None else 0.02 * D
         self.com_margin = s.com_margin if s.com_margin is not None else 0.01 * D
         self.lever_margin = float(s.lever_margin)
+        mu = s.friction_table
+        self.friction_range = (
+            tuple(float(f) for f in s.friction_range)
+            if s.friction_range is not None
+            else (0.6 * mu, 1.4 * mu)
+        )
         self.slide_step = s.slide_step if s.slide_step is not None else 0.01 * D
         self._frames: dict = {}
         self._adhoc: list[GraspFrame] = []
@@ -308,11 +360,15 @@ class PlanningContext:
             z_max=float(self.workspace_max[2]),
             table_clearance=s.table_clearance,
             friction=s.friction_table,
+            friction_range=self.friction_range,
             hausdorff=float(self.model.hull.hausdorff),
             robust=s.robust,
             com_margin=self.com_margin,
             grasp_margin=s.grasp_margin,
             lever_margin=self.lever_margin,
+            height_error=float(s.height_error),
+            pivot_error_deg=float(s.pivot_error_deg),
+            max_normal_force=float(s.max_normal_force),
             min_gravity_share=s.min_gravity_share,
             max_turn_deg=int(s.max_turn_deg),
             contact_tie=CONTACT_TIE_FRACTION * float(self.diagonal),
@@ -370,6 +426,7 @@ def _warm_up() -> None:
             179,
             np.zeros((1, 2), dtype=np.int64),
             0.0,
+            np.inf,
         )
     integrate_positions(
         np.stack([eye, eye]),
@@ -378,6 +435,7 @@ def _warm_up() -> None:
         np.zeros(3),
         np.zeros(2, dtype=bool),
         np.zeros((2, 4, 3)),
+        0.5,
         0.5,
         0.25,
         np.zeros(2),
@@ -724,7 +782,7 @@ def _place(ctx, gf, res, state, planner, lim):
         start_xy,
         workspace_min=ctx.workspace_min,
         workspace_max=ctx.workspace_max,
-        friction=ctx.settings.friction_table,
+        friction=lim.friction_range,
         hausdorff=lim.hausdorff,
         robust=lim.robust,
         slide_step=ctx.slide_step,
@@ -789,8 +847,14 @@ def _build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments
             "workspace_min": ctx.workspace_min.tolist(),
             "workspace_max": ctx.workspace_max.tolist(),
             "robust": s.robust,
+            "friction_table_range": list(ctx.friction_range),
             "com_margin": float(ctx.com_margin),
+            "grasp_margin": float(s.grasp_margin),
             "lever_margin": float(ctx.lever_margin),
+            "height_error": float(s.height_error),
+            "pivot_error_deg": float(s.pivot_error_deg),
+            # JSON has no infinity: no bound is null.
+            "max_normal_force": float(s.max_normal_force) if np.isfinite(s.max_normal_force) else None,
         },
         grasps=grasps,
         waypoints=tuple(waypoints) if status is PlanStatus.SOLVED else (),

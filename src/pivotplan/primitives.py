@@ -50,6 +50,13 @@ def _l_bracket(size: float) -> trimesh.Trimesh:
     return _fit(_extrude(outline, [(0, 1, 2), (0, 2, 3), (0, 3, 4), (0, 4, 5)], 0.4), size)
 
 
+def _revolved(profile: list[tuple[float, float]], sections: int) -> Callable[[float], trimesh.Trimesh]:
+    """A solid of revolution about z from a (radius, z) profile running from the axis out
+    and back (open at the axis, so the result is closed)."""
+    line = np.array(profile, dtype=float)
+    return lambda size: _fit(trimesh.creation.revolve(line, sections=sections), size)
+
+
 def _capsule(size: float) -> trimesh.Trimesh:
     return _fit(trimesh.creation.capsule(height=0.6, radius=0.2, count=(16, 16)), size)
 
@@ -73,6 +80,10 @@ PRIMITIVES: dict[str, Callable[[float], trimesh.Trimesh]] = {
     "pin": _cylinder(0.12, 1.0, 24),
     "can": _cylinder(0.5, 1.0, 40),
     "hex-nut": _cylinder(0.5, 0.4, 6),
+    # A timing pulley with its hub (5.5 cm flange, 2 cm hub) and a wheel with a rounded
+    # tyre: round parts of issue 11, whose contact runs close under the grasp axis.
+    "pulley": _revolved([(0, 0), (27.5, 0), (27.5, 8), (10, 8), (10, 22), (0, 22)], 48),
+    "wheel": _revolved([(0, 0), (26, 0), (29, 2), (30, 6), (30, 14), (29, 18), (26, 20), (0, 20)], 64),
     "tri-prism": _cylinder(0.5, 0.8, 3),
     "wedge": _wedge,
     "l-bracket": _l_bracket,
