@@ -276,3 +276,67 @@ def test_the_hand_leaves_compliant_rolling_without_a_jerk():
     assert r.waypoints[20].mode == "pivot"
     assert r.waypoints[20].orientation_error_deg < 0.5
     assert r.final_orientation_error_deg < 5.0 and r.success, r.reasons
+
+
+def test_a_height_error_turns_a_pivot_by_dz_over_the_lever():
+    # The box of test_theorem1: Q at x = 0.140 m, its edge O on the table at 0.123 m, so
+    # the lever is L = 0.017 m. Raising the held hand by dz turns the box about the
+    # grasp axis until the edge is back on the table: by about dz / L (mechanics.
+    # lever_for_height_error), exactly by the angle that lowers O by dz on its circle
+    # about Q. O can sink at most r - h (r = |O - Q|, h the height of Q), 1.1 mm here:
+    # a larger dz carries O under the axis and the box swings over. (Nominal, the box is
+    # off by a few tenths of a degree: MuJoCo's soft contact sinks about 0.1 mm.)
+    from pivotplan.simulate import Perturbation
+
+    p, box, R, pos = box_pivot_plan(0.15, 0.02)
+    low = (box.vertices @ R.T + pos)[np.argmin((box.vertices @ R.T)[:, 2])]
+    q = R @ ((p.grasps["0"].p1 + p.grasps["0"].p2) / 2) + pos
+    dx, dz0 = low[0] - q[0], low[2] - q[2]
+    r = np.hypot(dx, dz0)
+    phi0 = np.arcsin(dz0 / r)
+
+    def turn(dz):  # the rotation that lowers O by dz on its circle about Q
+        return phi0 - np.arcsin((dz0 - dz) / r)
+
+    nominal = simulate_plan(p, box.vertices, box.faces)
+    assert nominal.final_orientation_error_deg < 0.5
+    # The soft contact's sink, read off the nominal replay, adds to every dz.
+    sink = dz0 - r * np.sin(phi0 - np.radians(nominal.final_orientation_error_deg))
+    for dz in (0.0003, 0.0006):
+        r_dz = simulate_plan(p, box.vertices, box.faces, perturbation=Perturbation(height_offset=dz))
+        assert r_dz.final_orientation_error_deg == pytest.approx(np.degrees(turn(dz + sink)), rel=0.15)
+        assert np.degrees(turn(dz)) == pytest.approx(np.degrees(dz / abs(dx)), rel=0.5)
+    assert r - abs(dz0) < 0.0011
+    over = simulate_plan(p, box.vertices, box.faces, perturbation=Perturbation(height_offset=0.002))
+    assert over.final_orientation_error_deg > 20.0
+    assert over.to_dict()["perturbation"]["height_offset"] == 0.002
+
+
+def test_a_centre_of_mass_error_decides_theorem1_in_the_replay():
+    # The unstable hold of test_theorem1 (Q between O and C) becomes stable when the
+    # real centre of mass lies beyond Q, on the side of the contact (C_x 0.08 > Q_x 0.061).
+    from pivotplan.simulate import Perturbation
+
+    unstable, box, R, _ = box_pivot_plan(0.07, 0.0)
+    shifted = Perturbation(com_offset=tuple(R.T @ np.array([0.08, 0.0, 0.0])))
+    assert not simulate_plan(unstable, box.vertices, box.faces).success
+    r = simulate_plan(unstable, box.vertices, box.faces, perturbation=shifted)
+    assert r.success, r.reasons
+
+
+def test_perturbations_are_drawn_within_the_plans_stated_uncertainties(mug):
+    from pivotplan.simulate import Perturbation
+
+    _, plans = mug
+    p = plans[0]
+    st = p.settings
+    draws = [Perturbation.sample(p, np.random.default_rng(k)) for k in range(50)]
+    assert Perturbation.sample(p, np.random.default_rng(3)) == draws[3]  # seeded
+    lo, hi = st["friction_table_range"]
+    assert all(lo <= d.friction <= hi for d in draws)
+    assert all(np.linalg.norm(d.com_offset) <= st["com_margin"] for d in draws)
+    assert all(abs(d.height_offset) <= st["height_error"] for d in draws)
+    assert all(d.grasp_offset == st["grasp_margin"] for d in draws)
+    assert len({d.seed for d in draws}) > 40
+    with pytest.raises(pivotplan.PivotplanError):
+        Perturbation(friction=-1.0)

@@ -224,6 +224,15 @@ def check_plan(
     ws_min = np.asarray(settings["workspace_min"], dtype=float)
     ws_max = np.asarray(settings["workspace_max"], dtype=float)
     mu = float(settings["friction_table"])
+    # A plan made for a friction known only within an interval must hold for all of it;
+    # the friction rule is linear in mu, so both ends (and the nominal value) suffice.
+    mus = [mu]
+    mu_range = _numbers(settings.get("friction_table_range"), 2)
+    if settings.get("friction_table_range") is not None:
+        if mu_range is None or not (np.all(np.isfinite(mu_range)) and 0 < mu_range[0] <= mu_range[1]):
+            bad(None, "format", 0, "settings.friction_table_range must be two numbers 0 < lo <= hi")
+        else:
+            mus += [float(mu_range[0]), float(mu_range[1])]
     collider = _collider(V, faces)
     boxes = {}
     for gid, g in plan.grasps.items():
@@ -507,7 +516,7 @@ def check_plan(
                         n = np.cross(axis, O0 - q0)
                         v = moved[i] / slide
                         with np.errstate(divide="ignore", invalid="ignore"):
-                            ratio = (n[:, 2] - mu * (n[:, :2] @ v)) / n[:, 2]
+                            ratio = np.stack([(n[:, 2] - m * (n[:, :2] @ v)) / n[:, 2] for m in mus])
                         if not np.all(ratio > 0):
                             bad(
                                 k,

@@ -348,6 +348,27 @@ def _length(text: str) -> float:
     return _finite(text, what="a length in metres", zero_ok=True)
 
 
+def _friction(text: str) -> tuple[float, tuple[float, float] | None]:
+    """``0.5`` (nominal; known within +-40%) or ``0.3:0.7`` (an interval): (nominal, range)."""
+    lo_text, sep, hi_text = text.partition(":")
+    if not sep:
+        return _finite(text, what="a friction coefficient", zero_ok=False), None
+    lo = _finite(lo_text, what="a friction coefficient", zero_ok=False)
+    hi = _finite(hi_text, what="a friction coefficient", zero_ok=False)
+    if lo > hi:
+        raise argparse.ArgumentTypeError(f"--friction LO:HI needs LO <= HI, got {text!r}")
+    return (lo + hi) / 2.0, (lo, hi)
+
+
+def _force_ratio(text: str) -> float:
+    if text.strip().lower() in ("inf", "none"):
+        return float("inf")
+    v = _finite(text, what="a number of object weights (or inf)", zero_ok=False)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"the table force bound is at least 1 object weight, got {v:g}")
+    return v
+
+
 def cmd_problems(args) -> int:
     from .problem import ProblemError
     from .sampling import sample_problems
@@ -374,10 +395,16 @@ def cmd_problems(args) -> int:
 def _planner_settings(args):
     from .planner import PlannerSettings
 
+    mu, mu_range = args.friction
     kw = {
         "tilt_limit_deg": args.tilt_limit_deg,
-        "friction_table": args.friction,
+        "friction_table": mu,
+        "friction_range": mu_range,
         "robust": not args.no_robust,
+        "grasp_margin": args.grasp_error,
+        "height_error": args.height_error,
+        "pivot_error_deg": args.pivot_error_deg,
+        "max_normal_force": args.max_normal_force,
     }
     if args.workspace_min is not None:
         kw["workspace_min"] = args.workspace_min
@@ -386,8 +413,6 @@ def _planner_settings(args):
     kw["com_margin"] = args.com_margin
     if args.lever_margin is not None:
         kw["lever_margin"] = args.lever_margin
-    if not args.friction > 0:
-        raise SettingsError("--friction must be > 0")
     return PlannerSettings(**kw)
 
 
@@ -583,7 +608,15 @@ def _planning_options(p: argparse.ArgumentParser) -> None:
         default=40.0,
         help="tilt limit for problems that do not give one (default 40)",
     )
-    g.add_argument("--friction", type=float, default=0.5, help="table friction coefficient (default 0.5)")
+    g.add_argument(
+        "--friction",
+        type=_friction,
+        default=(0.5, None),
+        metavar="MU|LO:HI",
+        help="table friction: a nominal value, known within +-40%%, or the interval it is known "
+        "within, e.g. 0.3:0.7 (default 0.5, i.e. 0.3:0.7); slides are planned only where they "
+        "hold for the whole interval; MU:MU trusts the value",
+    )
     g.add_argument(
         "--no-robust",
         action="store_true",
@@ -601,8 +634,35 @@ def _planning_options(p: argparse.ArgumentParser) -> None:
         "--lever-margin",
         type=_length,
         default=None,
-        help="least horizontal distance between grasp axis and table contact while pivoting, m "
-        "(default 0; 2%% of the object's diagonal costs 5-10%% of the problems at tilt 10-20)",
+        help="least horizontal distance between grasp axis and table contact while pivoting, m, "
+        "on top of what --height-error and --max-normal-force need (default 0)",
+    )
+    g.add_argument(
+        "--grasp-error",
+        type=_length,
+        default=0.0005,
+        help="how far the fingertips may land from the planned grasp, m (default 0.0005)",
+    )
+    g.add_argument(
+        "--height-error",
+        type=_length,
+        default=0.0005,
+        help="error of the grasp axis height over the table, m (default 0.0005): while pivoting "
+        "it turns the object by dz / lever, so pivots keep the contact at least "
+        "dz / tan(--pivot-error-deg) from under the axis",
+    )
+    g.add_argument(
+        "--pivot-error-deg",
+        type=_positive,
+        default=5.0,
+        help="object-angle error that --height-error may cause while pivoting (default 5)",
+    )
+    g.add_argument(
+        "--max-normal-force",
+        type=_force_ratio,
+        default=10.0,
+        metavar="WEIGHTS",
+        help="largest table normal force while pivoting, in object weights (default 10; inf: no bound)",
     )
 
 

@@ -31,6 +31,7 @@ never import this module.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -52,6 +53,7 @@ from .rotations import (
 )
 
 __all__ = [
+    "Perturbation",
     "SimReport",
     "SimSettings",
     "SimulationError",
@@ -142,6 +144,82 @@ class SimSettings:
 
 
 @dataclass(frozen=True)
+class Perturbation:
+    """How the replayed world differs from the model the plan was made for.
+
+    The planner is robust to stated uncertainties (the plan's ``settings``: the
+    friction interval, the centre-of-mass, grasp and axis-height errors); a perturbed
+    replay puts the object in a world that differs by such amounts and shows whether
+    the plan still holds. All lengths in metres.
+
+    Attributes
+    ----------
+    friction : float or None
+        Table friction in the replay; None: the plan's ``friction_table``.
+    com_offset : (3,) float
+        True centre of mass minus the plan's ``object.com``, object frame.
+    height_offset : float
+        The robot's height error: while the object is held, the hand drifts to this
+        much higher than planned (world z) over the first motion after the grasp
+        closes, and stays there until the release.
+    grasp_offset : float
+        Each grasp closes this far from its planned contacts, perpendicular to the
+        grasp axis, in a direction drawn from ``seed`` for each grasp.
+    seed : int
+    """
+
+    friction: float | None = None
+    com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    height_offset: float = 0.0
+    grasp_offset: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        numbers = [self.height_offset, self.grasp_offset, *self.com_offset]
+        if self.friction is not None:
+            numbers.append(self.friction)
+        if len(self.com_offset) != 3 or not all(
+            isinstance(v, int | float) and math.isfinite(v) for v in numbers
+        ):
+            raise SettingsError("perturbation values must be finite numbers (com_offset: 3 of them)")
+        if (self.friction is not None and self.friction <= 0) or self.grasp_offset < 0:
+            raise SettingsError("a perturbed friction must be > 0 and a grasp offset >= 0")
+
+    @classmethod
+    def sample(cls, plan: Plan, rng: np.random.Generator) -> Perturbation:
+        """A world within the plan's stated uncertainties (``plan.settings``).
+
+        Friction uniform in ``friction_table_range``, the centre of mass uniform in the
+        ball of radius ``com_margin``, the axis height uniform within
+        ``+-height_error``, and grasps ``grasp_margin`` off; settings a plan does not
+        state are not perturbed.
+        """
+        st = plan.settings or {}
+        fr = st.get("friction_table_range")
+        friction = float(rng.uniform(fr[0], fr[1])) if fr else None
+        r = float(st.get("com_margin") or 0.0)
+        u = rng.normal(size=3)
+        com = u / max(np.linalg.norm(u), 1e-300) * r * rng.uniform() ** (1.0 / 3.0)
+        h = float(st.get("height_error") or 0.0)
+        return cls(
+            friction=friction,
+            com_offset=tuple(float(c) for c in com),
+            height_offset=float(rng.uniform(-h, h)),
+            grasp_offset=float(st.get("grasp_margin") or 0.0),
+            seed=int(rng.integers(2**31)),
+        )
+
+    def to_dict(self) -> dict:
+        return {
+            "friction": self.friction,
+            "com_offset": list(self.com_offset),
+            "height_offset": self.height_offset,
+            "grasp_offset": self.grasp_offset,
+            "seed": self.seed,
+        }
+
+
+@dataclass(frozen=True)
 class WaypointSim:
     """The simulated object at one waypoint, against the plan.
 
@@ -194,6 +272,8 @@ class SimReport:
         Where mass and inertia came from.
     sim_time_s, wall_time_s : float
     settings : SimSettings
+    perturbation : Perturbation or None
+        The world the replay ran in, when it differed from the plan's.
     """
 
     success: bool
@@ -211,6 +291,7 @@ class SimReport:
     sim_time_s: float
     wall_time_s: float
     settings: SimSettings = field(default_factory=SimSettings)
+    perturbation: Perturbation | None = None
 
     def to_dict(self, *, per_waypoint: bool = True) -> dict:
         out = {
@@ -235,6 +316,8 @@ class SimReport:
                 "slide_tol_sizes": self.settings.slide_tol,
             },
         }
+        if self.perturbation is not None:
+            out["perturbation"] = self.perturbation.to_dict()
         if per_waypoint:
             out["waypoints"] = [
                 {
@@ -315,7 +398,12 @@ class _Scene:
 
 
 def _build_scene(
-    plan: Plan, V: np.ndarray, F: np.ndarray, s: SimSettings, frame_size: tuple[int, int] = (640, 480)
+    plan: Plan,
+    V: np.ndarray,
+    F: np.ndarray,
+    s: SimSettings,
+    frame_size: tuple[int, int] = (640, 480),
+    perturbation: Perturbation | None = None,
 ) -> _Scene:
     from scipy.spatial import ConvexHull
 
@@ -328,6 +416,10 @@ def _build_scene(
         com = np.asarray(plan.object["com"], dtype=float).reshape(3)
     except (TypeError, ValueError):
         raise PlanError("the plan's friction_table or object.com is not a number / 3 numbers") from None
+    if perturbation is not None:  # the world differs from the plan's model
+        if perturbation.friction is not None:
+            mu = float(perturbation.friction)
+        com = com + np.asarray(perturbation.com_offset, dtype=float)
     size = float(np.linalg.norm(np.ptp(V, axis=0)))
     hull = ConvexHull(V)
     hull_v = V[hull.vertices]
@@ -469,7 +561,15 @@ class _Diverged(Exception):
 class _Replay:
     """Drives one scene along one plan."""
 
-    def __init__(self, plan: Plan, scene: _Scene, s: SimSettings, frame_sink=None, fps: float = 30.0):
+    def __init__(
+        self,
+        plan: Plan,
+        scene: _Scene,
+        s: SimSettings,
+        frame_sink=None,
+        fps: float = 30.0,
+        perturbation: Perturbation | None = None,
+    ):
         self.plan, self.sc, self.s = plan, scene, s
         self.m, self.d = scene.model, scene.data
         self.mode = None
@@ -482,6 +582,15 @@ class _Replay:
         # How far per step a locked slide returns to the plan's height: 1% of the
         # object's size per second, slow next to the motions (10% of it per second).
         self.slide_return = 0.01 * scene.size * s.timestep
+        self.perturbation = perturbation
+        # The height error: while the object is held the hand drifts to this far above
+        # the plan, reached over the first segment after a grasp closes (the grasp
+        # itself closes where the plan says; a constant offset would only move the
+        # grasp on the object).
+        self.lift = np.array([0.0, 0.0, perturbation.height_offset if perturbation else 0.0])
+        self.lift_now = np.zeros(3)
+        self.lift_goal = np.zeros(3)
+        self.grasp_rng = np.random.default_rng(perturbation.seed if perturbation else 0)
 
     # -- poses ---------------------------------------------------------------
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
@@ -491,7 +600,7 @@ class _Replay:
         return self.d.xpos[self.sc.hand_body].copy(), self.d.xmat[self.sc.hand_body].reshape(3, 3).copy()
 
     def set_wrist(self, pos: np.ndarray, quat: np.ndarray) -> None:
-        self.d.mocap_pos[0] = pos
+        self.d.mocap_pos[0] = pos + self.lift_now
         self.d.mocap_quat[0] = quat
         # The press slide stays along world z however the wrist turns.
         self.m.jnt_axis[self.sc.press_jnt] = matrix_from_quaternion(quat)[2, :]
@@ -526,17 +635,28 @@ class _Replay:
         # object keeps whatever error the replay has built up, and the error carries on.
         ph, Rh = self.hand_pose()
         po, Ro_sim = self.object_pose()
+        # A grasp that closes now (not a switch between pivot and roll on the same one)
+        # lands ``grasp_offset`` off its contacts: the object is pulled by that much.
+        e_obj = np.zeros(3)
+        closing = mode in HELD_MODES and (self.mode in (None, "free") or gid != self.grasp)
+        if closing and self.perturbation is not None and self.perturbation.grasp_offset > 0:
+            g = self.plan.grasps[gid]
+            a = np.asarray(g.p2, dtype=float) - np.asarray(g.p1, dtype=float)
+            a /= np.linalg.norm(a)
+            u = self.grasp_rng.normal(size=3)
+            u -= (u @ a) * a
+            e_obj = self.perturbation.grasp_offset * u / max(np.linalg.norm(u), 1e-300)
         if mode == "pivot":
             g = self.plan.grasps[gid]
             half = 0.5 * float(np.linalg.norm(np.asarray(g.p2) - np.asarray(g.p1)))
             for eq, x in ((sc.eq_c1, -half), (sc.eq_c2, half)):
                 tip = np.array([x, 0.0, 0.0])  # fingertip, hand frame (x = grasp axis)
                 m.eq_data[eq, 0:3] = tip
-                m.eq_data[eq, 3:6] = Ro_sim.T @ (ph + Rh @ tip - po)
+                m.eq_data[eq, 3:6] = Ro_sim.T @ (ph + Rh @ tip - po) + e_obj
                 d.eq_active[eq] = 1
         elif mode in ("roll", "carry"):
             m.eq_data[sc.eq_weld, 0:3] = 0.0
-            m.eq_data[sc.eq_weld, 3:6] = Rh.T @ (po - ph)
+            m.eq_data[sc.eq_weld, 3:6] = Rh.T @ (po - Ro_sim @ e_obj - ph)
             m.eq_data[sc.eq_weld, 6:10] = quaternion_from_matrix(Rh.T @ Ro_sim)
             m.eq_data[sc.eq_weld, 10] = 1.0
             d.eq_active[sc.eq_weld] = 1
@@ -553,6 +673,7 @@ class _Replay:
                 m.eq_data[sc.eq_lock, 0] = d.qpos[sc.press_qadr]
             d.eq_active[sc.eq_lock] = 1
             d.qfrc_applied[sc.press_dof] = 0.0
+        self.lift_goal = self.lift.copy() if mode in HELD_MODES else np.zeros(3)
         self.show_grasp(gid, mode)
         self.mode, self.grasp = mode, gid
 
@@ -582,6 +703,8 @@ class _Replay:
         quat = quaternion_slerp(a.gripper_quat_wxyz, b.gripper_quat_wxyz, u)
         up = matrix_from_quaternion(quat)[:, 2, :]  # world z in the wrist frame
         d, m, jnt = self.d, self.m, self.sc.press_jnt
+        pos = pos + self.lift_now + u[:, None] * (self.lift_goal - self.lift_now)
+        self.lift_now = self.lift_goal.copy()
         for i in range(n):
             d.mocap_pos[0] = pos[i]
             d.mocap_quat[0] = quat[i]
@@ -631,6 +754,7 @@ def simulate_plan(
     video=None,
     video_size: tuple[int, int] = (640, 480),
     fps: float = 30.0,
+    perturbation: Perturbation | None = None,
 ) -> SimReport:
     """Replay a solved plan in MuJoCo and compare the object with the plan.
 
@@ -646,6 +770,9 @@ def simulate_plan(
         Write an ``.mp4`` or ``.gif`` of the replay, rendered offscreen.
     video_size : (width, height) int
     fps : float
+    perturbation : Perturbation, optional
+        Replay in a world that differs from the plan's model (friction, centre of
+        mass, the robot's height and grasp errors); see :meth:`Perturbation.sample`.
 
     Returns
     -------
@@ -660,7 +787,9 @@ def simulate_plan(
     if not plan.solved or len(plan.waypoints) == 0:
         raise PlanError("only a solved plan with waypoints can be simulated")
     t0 = time.perf_counter()
-    sc = _build_scene(plan, np.asarray(vertices_obj, dtype=float), np.asarray(faces), s, video_size)
+    sc = _build_scene(
+        plan, np.asarray(vertices_obj, dtype=float), np.asarray(faces), s, video_size, perturbation
+    )
     m, d = sc.model, sc.data
     wps = plan.waypoints
     w0 = wps[0]
@@ -681,7 +810,7 @@ def simulate_plan(
         writer = FrameWriter(video, fps)
         sink = _frame_sink(plan, sc, renderer, writer)
     try:
-        rp = _Replay(plan, sc, s, sink, fps)
+        rp = _Replay(plan, sc, s, sink, fps, perturbation)
         rp.set_wrist(w0.gripper_pos, w0.gripper_quat_wxyz)
         mujoco.mj_forward(m, d)
         rp.apply(w0.mode, w0.grasp, 0)
@@ -706,7 +835,8 @@ def simulate_plan(
             renderer.close()
         if writer is not None:
             writer.close()
-    return _verdict(plan, sc, s, results, float(d.time), time.perf_counter() - t0, lost, diverged)
+    report = _verdict(plan, sc, s, results, float(d.time), time.perf_counter() - t0, lost, diverged)
+    return dataclasses.replace(report, perturbation=perturbation) if perturbation is not None else report
 
 
 def _run(rp: _Replay, plan: Plan, s: SimSettings, sc: _Scene, results: list) -> None:
