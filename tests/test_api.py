@@ -150,3 +150,27 @@ def test_repairs_are_warned(write_mesh):
     assert any("inverted" in str(w.message) for w in caught)
     assert m.mesh.volume > 0
     assert os.path.exists(path)
+
+
+def test_a_cached_model_names_the_mesh_where_it_is_now(tmp_path):
+    # The cache is keyed by the mesh's bytes: a copy of the file elsewhere loads the
+    # same entry, and plans must name the copy (the first file may be gone).
+    import shutil
+
+    import trimesh
+
+    import pivotplan
+
+    first = tmp_path / "a" / "part.stl"
+    first.parent.mkdir()
+    trimesh.creation.box(extents=[0.05, 0.04, 0.03]).export(first)
+    cache = tmp_path / "cache"
+    m1 = pivotplan.prepare(first, cache=cache)
+    second = tmp_path / "b" / "part.stl"
+    second.parent.mkdir()
+    shutil.copy(first, second)
+    shutil.rmtree(first.parent)
+    report = pivotplan.api.prepare_with_report(second, cache=cache)
+    assert report.cached
+    assert report.model.mesh_path == str(second) != m1.mesh_path
+    assert report.model.name == str(second)

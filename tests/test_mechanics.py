@@ -119,3 +119,23 @@ def test_theorem3_set_contains_the_real_contact(rng):
         outside_vertex_set += not (old.x_lo[0] <= e @ plane.x <= old.x_hi[0])
     # The vertex-ball set alone misses some real contacts: the slice is needed.
     assert outside_vertex_set > 0
+
+
+def test_a_height_error_is_absorbed_by_a_small_turn_only_with_lever():
+    from pivotplan.mechanics import absorbs_height_error
+
+    # Small turns: t = dz / L. A 1 mm error over a 2 cm lever turns the object 2.9 deg.
+    L, h = 0.02, 0.001
+    assert absorbs_height_error([L], [h], 0.001, 3.0)[0]
+    assert not absorbs_height_error([L], [h], 0.001, 2.5)[0]
+    # Tall holds: the contact can drop at most |O - Q| - h (about L^2 / 2h) before it
+    # passes under the axis, whatever turn is allowed: 2 mm over a 13 cm height needs
+    # L > sqrt(2 h dz) = 2.3 cm.
+    h = 0.13
+    drop = np.hypot(0.02, h) - h
+    assert absorbs_height_error([0.02], [h], 0.99 * drop, 89.0)[0]
+    assert not absorbs_height_error([0.02], [h], 1.01 * drop, 89.0)[0]
+    assert not absorbs_height_error([0.0225], [h], 0.002, 89.0)[0]
+    assert absorbs_height_error([0.0235], [h], 0.002, 89.0)[0]
+    # No error: any lever will do.
+    assert absorbs_height_error([1e-9], [h], 0.0, 5.0)[0]

@@ -282,7 +282,7 @@ def test_a_height_error_turns_a_pivot_by_dz_over_the_lever():
     # The box of test_theorem1: Q at x = 0.140 m, its edge O on the table at 0.123 m, so
     # the lever is L = 0.017 m. Raising the held hand by dz turns the box about the
     # grasp axis until the edge is back on the table: by about dz / L (mechanics.
-    # lever_for_height_error), exactly by the angle that lowers O by dz on its circle
+    # absorbs_height_error), exactly by the angle that lowers O by dz on its circle
     # about Q. O can sink at most r - h (r = |O - Q|, h the height of Q), 1.1 mm here:
     # a larger dz carries O under the axis and the box swings over. (Nominal, the box is
     # off by a few tenths of a degree: MuJoCo's soft contact sinks about 0.1 mm.)

@@ -186,6 +186,9 @@ def _fill_column(
     grasp_margin,
     lever_margin,
     max_force,
+    plane_y,
+    dz_plane,
+    max_turn,
     tie,
     band,
     low_off,
@@ -225,18 +228,25 @@ def _fill_column(
         r = hausdorff if robust else 0.0
         x_lo = _INF
         x_hi = -_INF
+        y_lo = _INF
         nv = P_hat.shape[0]
         zs = np.empty(nv)
         xs = np.empty(nv)
+        ys = np.empty(nv)
         for v in range(nv):
             zs[v] = Rj[2, 0] * P_hat[v, 0] + Rj[2, 1] * P_hat[v, 1] + Rj[2, 2] * P_hat[v, 2]
             px = 0.0
+            py = 0.0
             for a in range(3):
-                px += plane_x[a] * (Rj[a, 0] * P_hat[v, 0] + Rj[a, 1] * P_hat[v, 1] + Rj[a, 2] * P_hat[v, 2])
+                wa = Rj[a, 0] * P_hat[v, 0] + Rj[a, 1] * P_hat[v, 1] + Rj[a, 2] * P_hat[v, 2]
+                px += plane_x[a] * wa
+                py += plane_y[a] * wa
             xs[v] = px
+            ys[v] = py
             if zs[v] <= level:
                 x_lo = min(x_lo, px)
                 x_hi = max(x_hi, px)
+                y_lo = min(y_lo, py)
         if robust:
             for e in range(edges.shape[0]):
                 p0 = edges[e, 0]
@@ -246,12 +256,17 @@ def _fill_column(
                     xc = xs[p0] + f * (xs[p1] - xs[p0])
                     x_lo = min(x_lo, xc)
                     x_hi = max(x_hi, xc)
+                    y_lo = min(y_lo, ys[p0] + f * (ys[p1] - ys[p0]))
         x_lo -= r
         x_hi += r
+        y_lo -= r
         q_x = 0.0
+        q_y = 0.0
         c_x = 0.0
         for a in range(3):
-            q_x += plane_x[a] * (Rj[a, 0] * center[0] + Rj[a, 1] * center[1] + Rj[a, 2] * center[2])
+            qa = Rj[a, 0] * center[0] + Rj[a, 1] * center[1] + Rj[a, 2] * center[2]
+            q_x += plane_x[a] * qa
+            q_y += plane_y[a] * qa
             c_x += plane_x[a] * (Rj[a, 0] * com[0] + Rj[a, 1] * com[1] + Rj[a, 2] * com[2])
         # mechanics.stable_pivot: condition (3) with margins, a lever of at least
         # lever_margin and a table normal force of at most max_force weights.
@@ -266,6 +281,12 @@ def _fill_column(
             and lever_l > lever_margin
             and lever_l * max_force >= (c_x + com_margin) - (q_x - grasp_margin)
         )
+        if st and dz_plane > 0.0:
+            # mechanics.absorbs_height_error for the nearest contact, highest axis.
+            lever = lever_r if q_x - grasp_margin > c_x + com_margin else lever_l
+            hh = max((q_y + grasp_margin) - y_lo, 0.0)
+            t = min(max_turn, math.atan2(lever, hh))
+            st = lever * math.sin(t) - hh * (1.0 - math.cos(t)) >= dz_plane
     stable[j] = st
     goal_set = goal_cells.shape[0] > 0
     nr = feasible.shape[1]
@@ -322,6 +343,9 @@ def grid_search(
     edges,
     tie,
     max_force,
+    plane_y,
+    dz_plane,
+    max_turn,
 ):
     """Least-gripper-rotation path on the grid, one direction of object rotation.
 
@@ -369,6 +393,9 @@ def grid_search(
         ``mechanics.CONTACT_TIE_FRACTION``).
     max_force : float
         Largest table normal force while pivoting, object weights (inf: no bound).
+    plane_y, dz_plane, max_turn
+        In-plane up direction (3,), the axis height error in the plane (metres) and
+        the largest turn that may absorb it (radians): ``mechanics.absorbs_height_error``.
 
     Returns
     -------
@@ -409,6 +436,9 @@ def grid_search(
         grasp_margin,
         lever_margin,
         max_force,
+        plane_y,
+        dz_plane,
+        max_turn,
         tie,
         band,
         low_off,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import warnings
 from dataclasses import dataclass
@@ -116,7 +117,12 @@ def prepare_with_report(
         if hit.model is not None:
             _warn_size(source.spec, hit.model.mesh, settings)  # said on every load, not only the first
             require_usable_grasps(hit.model)  # an entry written before this refusal existed
-            return PrepareReport(hit.model, True, hit.path)
+            # The entry is keyed by the mesh's bytes: the same file may have moved or be
+            # named another way since, and plans must name the file as it is now.
+            model = hit.model
+            if (model.name, model.mesh_path) != (source.spec, str(source.path)):
+                model = dataclasses.replace(model, name=source.spec, mesh_path=str(source.path))
+            return PrepareReport(model, True, hit.path)
         problem = hit.problem
         if problem:
             warnings.warn(

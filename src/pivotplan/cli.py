@@ -640,22 +640,22 @@ def _planning_options(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--grasp-error",
         type=_length,
-        default=0.0005,
-        help="how far the fingertips may land from the planned grasp, m (default 0.0005)",
+        default=0.0003,
+        help="how far the fingertips may land from the planned grasp, m (default 0.0003)",
     )
     g.add_argument(
         "--height-error",
         type=_length,
-        default=0.0005,
-        help="error of the grasp axis height over the table, m (default 0.0005): while pivoting "
-        "it turns the object by dz / lever, so pivots keep the contact at least "
-        "dz / tan(--pivot-error-deg) from under the axis",
+        default=0.0003,
+        help="error of the grasp axis height over the table, m (default 0.0003): with the grasp "
+        "error it turns a pivoting object by about dz / lever, so pivots keep the contact far "
+        "enough from under the axis to stay within --pivot-error-deg",
     )
     g.add_argument(
         "--pivot-error-deg",
         type=_positive,
-        default=5.0,
-        help="object-angle error that --height-error may cause while pivoting (default 5)",
+        default=4.0,
+        help="object-angle error that height and grasp errors may cause while pivoting (default 4)",
     )
     g.add_argument(
         "--max-normal-force",

@@ -25,10 +25,10 @@ __all__ = [
     "CONTACT_TIE_FRACTION",
     "ContactSet",
     "PivotPlane",
+    "absorbs_height_error",
     "contact_sets",
     "hull_edges",
     "jam_vectors",
-    "lever_for_height_error",
     "pivot_plane",
     "slide_allowed",
     "stable_pivot",
@@ -170,29 +170,37 @@ def hull_edges(faces: np.ndarray) -> np.ndarray:
     return np.unique(e, axis=0)
 
 
-def lever_for_height_error(height_error: float, gravity_share: float, pivot_error_deg: float) -> float:
-    """Least horizontal distance between grasp axis and contact for a height error (m).
+def absorbs_height_error(lever, height, dz_plane: float, max_turn_deg: float):
+    """Whether a pivot absorbs an error of the axis height within a small turn.
 
-    While pivoting, the object's angle is set by the height of the grasp axis over the
-    table: raising the axis by dz turns the object about it until the contact is back
-    on the table, by ``dz / (s L)`` radians for a contact at horizontal distance L from
-    the axis in the pivot plane (s = |axis x Z|: a tilted axis moves the contact less
-    per radian). Keeping that angle within ``pivot_error_deg`` needs
-    ``L >= dz / (s tan(pivot_error))``.
+    While pivoting, the object's angle is set by the height of the grasp axis Q over
+    the table. Raising Q by dz (``dz_plane = dz / s`` in the pivot plane, s = |axis x
+    Z|) turns the object about Q until its contact O is back on the table. With O at
+    horizontal distance L from Q and h below it, turning by t towards the vertical
+    lowers O by ``L sin t - h (1 - cos t)``. That grows until O is right under Q
+    (``t = atan(L / h)``, a drop of ``|O - Q| - h``, about ``L^2 / 2h``) and falls
+    after: a larger dz carries O under the axis and the object swings over. So the
+    error is absorbed within ``max_turn_deg`` when the drop at
+    ``min(max_turn, atan(L / h))`` reaches dz. For small turns this is the familiar
+    ``t = dz / L``. (Lowering Q raises O, which is never harder.)
 
     Parameters
     ----------
-    height_error : float
-        Error of the axis height over the table, metres (robot accuracy, table height,
-        the grasp's height on the object).
-    gravity_share : float
-        s = |axis x Z|, in (0, 1].
-    pivot_error_deg : float
+    lever, height : (k,) float
+        L and h, metres (L > 0; h >= 0).
+    dz_plane : float
+        The height error in the pivot plane, metres.
+    max_turn_deg : float
         Largest object-angle error accepted while pivoting, degrees.
+
+    Returns
+    -------
+    (k,) bool
     """
-    if height_error <= 0.0 or gravity_share <= 0.0:
-        return 0.0
-    return float(height_error / (gravity_share * np.tan(np.radians(pivot_error_deg))))
+    L = np.asarray(lever, dtype=float)
+    h = np.maximum(np.asarray(height, dtype=float), 0.0)
+    t = np.minimum(np.radians(max_turn_deg), np.arctan2(L, h))
+    return L * np.sin(t) - h * (1.0 - np.cos(t)) >= dz_plane
 
 
 def stable_pivot(
@@ -204,6 +212,9 @@ def stable_pivot(
     grasp_margin: float = 0.0,
     lever_margin: float = 0.0,
     max_normal_force: float = np.inf,
+    q_y: np.ndarray | None = None,
+    height_error: float = 0.0,
+    max_turn_deg: float = 5.0,
 ) -> np.ndarray:
     """Condition (3) for every possible contact, centre of mass and grasp point.
 
@@ -215,9 +226,7 @@ def stable_pivot(
     com_margin, grasp_margin : float
         Uncertainty radii of the centre of mass and the grasp position, metres.
     lever_margin : float
-        Smallest horizontal distance between the grasp axis and any contact, metres
-        (see :func:`lever_for_height_error`): a height error dz of the axis turns the
-        object by ``dz / |Q_x - O_x|`` about it.
+        Smallest horizontal distance between the grasp axis and any contact, metres.
     max_normal_force : float
         Largest table normal force, in object weights. With the hinge free about the
         axis, moments about it give ``N = W |Q_x - C_x| / |Q_x - O_x|`` (for any axis
@@ -225,6 +234,13 @@ def stable_pivot(
         bound as the contact nears the axis; the gripper must push the object down by
         ``N - W`` through its pinch. Required for the worst contact, centre of mass
         and grasp point.
+    q_y : (k,) float, optional
+        In-plane height of the grasp axis (needed with ``height_error``).
+    height_error : float
+        Error of the axis height over the table, in the pivot plane, metres: it must
+        be absorbed within ``max_turn_deg`` (:func:`absorbs_height_error`) with the
+        nearest contact and the highest axis the sets allow.
+    max_turn_deg : float
 
     Returns
     -------
@@ -243,6 +259,10 @@ def stable_pivot(
     if np.isfinite(k):
         right &= lever_r * k >= arm_r
         left &= lever_l * k >= arm_l
+    if height_error > 0.0:
+        h = (q_y + grasp_margin) - contacts.y_lo
+        right &= absorbs_height_error(np.maximum(lever_r, 0.0), h, height_error, max_turn_deg)
+        left &= absorbs_height_error(np.maximum(lever_l, 0.0), h, height_error, max_turn_deg)
     return right | left
 
 

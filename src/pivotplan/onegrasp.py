@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mechanics import lever_for_height_error, pivot_plane
+from .mechanics import pivot_plane
 from .rotations import matrix_from_axis_angle
 
 __all__ = ["GraspFrame", "Motion", "OneGraspResult", "plan_pick_and_place", "plan_pivoting"]
@@ -275,10 +275,11 @@ def plan_pivoting(
     goal_lookup = _lookup(goal_table, frac) if goal_table is not None else None
     J = lim.max_turn_deg
     gravity_ok = plane.s >= lim.min_gravity_share
-    # The axis height error's share of the lever depends on how tilted this axis is.
-    lever = max(
-        float(lim.lever_margin), lever_for_height_error(lim.height_error, plane.s, lim.pivot_error_deg)
-    )
+    # The axis height over the contact is off by the arm's height error plus the grasp's
+    # position error on the object; for a tilted axis that moves the contact dz / s in
+    # the pivot plane.
+    dz = float(lim.height_error) + float(lim.grasp_margin)
+    dz_plane = dz / plane.s if plane.s > 0 else np.inf
     # Writable copies: the compiled kernel is typed on writable arrays (cached models
     # are read-only), and one signature avoids a second compilation.
     ref = np.array(gf.reference, dtype=float)
@@ -333,7 +334,7 @@ def plan_pivoting(
             ctx.com,
             float(lim.com_margin),
             float(lim.grasp_margin),
-            lever,
+            float(lim.lever_margin),
             band,
             low_off,
             free_table,
@@ -343,6 +344,9 @@ def plan_pivoting(
             ctx.simplified_edges,
             float(lim.contact_tie),
             float(lim.max_normal_force),
+            np.ascontiguousarray(plane.y, dtype=float),
+            dz_plane,
+            float(np.radians(lim.pivot_error_deg)),
         )
         reached += n_reached
         code2 = code or code2

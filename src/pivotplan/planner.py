@@ -73,17 +73,19 @@ class PlannerSettings:
         that keeps the object on the table (with none, a grasp axis almost through
         the centre of mass passes and the object swings in physics).
     grasp_margin : float
-        Uncertainty of the grasp position on the object, metres (default 0.5 mm: a
-        calibrated camera and arm place fingertips within about that).
+        Uncertainty of the grasp position on the object, metres (default 0.3 mm: a
+        calibrated cell that knows where the part lies). It widens condition (3), and
+        its height part adds to ``height_error``.
     height_error : float
-        Error of the grasp axis height over the table, metres (default 0.5 mm: arm
-        accuracy, table height, the grasp's height on the object). While pivoting it
-        turns the object by ``dz / (s L)`` for a contact L from under the axis, so it
-        sets the least lever (see ``mechanics.lever_for_height_error``).
+        Error of the grasp axis height over the table, metres (default 0.3 mm: arm
+        accuracy and the table's height; arms repeat to 0.03-0.1 mm). With the grasp
+        error it turns a pivoting object by about ``dz / (s L)`` for a contact L from
+        under the axis, and past ``L^2 / 2h`` (h: the axis height over the contact)
+        carries the contact under the axis (``mechanics.absorbs_height_error``).
     pivot_error_deg : float
-        The object-angle error that ``height_error`` may cause while pivoting, degrees
-        (default 5, the replay's final-error threshold: a pivot that ends in a roll
-        keeps its error).
+        The object-angle error that height and grasp errors may cause while pivoting,
+        degrees (default 4: under the replay's 5 degree final-error threshold, since a
+        pivot that ends in a roll keeps its error).
     max_normal_force : float
         Largest table normal force while pivoting, in object weights (default 10):
         ``N = W |Q_x - C_x| / |Q_x - O_x|`` grows without bound as the contact nears the
@@ -126,10 +128,10 @@ class PlannerSettings:
     workspace_max: tuple[float, float, float] | None = None
     robust: bool = True
     com_margin: float | None = None
-    grasp_margin: float = 0.0005
+    grasp_margin: float = 0.0003
     lever_margin: float = 0.0
-    height_error: float = 0.0005
-    pivot_error_deg: float = 5.0
+    height_error: float = 0.0003
+    pivot_error_deg: float = 4.0
     max_normal_force: float = 10.0
     table_clearance: float = 0.0
     lift_clearance: float | None = None
@@ -427,6 +429,9 @@ def _warm_up() -> None:
             np.zeros((1, 2), dtype=np.int64),
             0.0,
             np.inf,
+            v3,
+            0.0,
+            0.1,
         )
     integrate_positions(
         np.stack([eye, eye]),
