@@ -15,6 +15,7 @@ pytest.importorskip("mujoco")
 import pivotplan
 from pivotplan.check import check_plan
 from pivotplan.planfile import Plan, PlanError
+from pivotplan.sampling import sample_problems
 from pivotplan.simulate import SimSettings, simulate_plan, solid_mass_properties
 
 from .conftest import box_pivot_plan, solved_dexnet_plans
@@ -340,3 +341,23 @@ def test_perturbations_are_drawn_within_the_plans_stated_uncertainties(mug):
     assert len({d.seed for d in draws}) > 40
     with pytest.raises(pivotplan.PivotplanError):
         Perturbation(friction=-1.0)
+
+
+def test_cli_simulate_perturbed_is_seeded(tmp_path, capsys):
+    from pivotplan.cli import main
+    from pivotplan.primitives import primitive
+
+    path = tmp_path / "box.stl"
+    primitive("box", 0.05).export(path)
+    m = pivotplan.prepare(path, cache=False)
+    prob = sample_problems(m, 1, tilt_limit_deg=40, rng=np.random.default_rng(0))[0]
+    p = pivotplan.plan(m, prob)
+    assert p.solved
+    f = p.save(tmp_path / "box.json")
+    outs = []
+    for seed in (1, 1, 2):
+        main(["simulate", str(f), "--perturb", "--seed", str(seed), "--json", "--summary-only"])
+        outs.append(json.loads(capsys.readouterr().out.strip().splitlines()[-1])["perturbation"])
+    assert outs[0] == outs[1] != outs[2]
+    lo, hi = p.settings["friction_table_range"]
+    assert lo <= outs[0]["friction"] <= hi

@@ -13,6 +13,7 @@ import os
 import sys
 import time
 import warnings
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -674,7 +675,7 @@ def cmd_simulate(args) -> int:
     from .planfile import Plan, PlanError, load_plan_mesh
 
     try:
-        from .simulate import SimSettings, simulate_plan
+        from .simulate import Perturbation, SimSettings, simulate_plan
     except ImportError as exc:
         print(
             f"error: the physics replay needs MuJoCo ({exc}); "
@@ -712,7 +713,11 @@ def cmd_simulate(args) -> int:
                     worst = EXIT_INPUT
                 continue
             V, F = load_plan_mesh(plan, meshes)
-            report = simulate_plan(plan, V, F, settings, video=args.video)
+            world = None
+            if args.perturb:
+                rng = np.random.default_rng([args.seed, zlib.crc32(f.name.encode())])
+                world = Perturbation.sample(plan, rng)
+            report = simulate_plan(plan, V, F, settings, video=args.video, perturbation=world)
         except PlanError as exc:
             summary["unreadable"] += 1
             worst = EXIT_INPUT
@@ -735,6 +740,13 @@ def cmd_simulate(args) -> int:
         )
         for reason in report.reasons:
             print(f"  {reason}")
+        if world is not None:
+            c = np.round(np.asarray(world.com_offset) * 1000, 2).tolist()
+            mu = "the plan's" if world.friction is None else f"{world.friction:.3f}"
+            print(
+                f"  perturbed world: friction {mu}, centre of mass off by {c} mm, hand "
+                f"{world.height_offset * 1000:+.2f} mm, grasps {world.grasp_offset * 1000:.2f} mm off"
+            )
         print(
             f"  {len(report.waypoints)} waypoints, {report.sim_time_s:.1f} s simulated "
             f"in {report.wall_time_s:.1f} s; "
@@ -1095,6 +1107,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--translation-speed", type=_positive, default=0.1, help="translation speed, object sizes/s (0.1)"
     )
     p.add_argument("--timestep", type=_positive, default=0.001, help="integration step, seconds (0.001)")
+    p.add_argument(
+        "--perturb",
+        action="store_true",
+        help="replay in a world drawn within the plan's stated uncertainties (friction in its range, "
+        "centre of mass within com_margin, hand height within height_error, grasps off by "
+        "grasp_margin), seeded by --seed",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of --perturb (default 0)")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("render", help="an offscreen animation (.mp4 or .gif) of a plan as written")
