@@ -222,6 +222,11 @@ class PlanningContext:
             else (0.6 * mu, 1.4 * mu)
         )
         self.slide_step = s.slide_step if s.slide_step is not None else 0.01 * D
+        # A released object must stay in its placement for any centre of mass within the
+        # uncertainty: a placement whose support holds it by less than com_margin is not
+        # used (in the replay a soup can released on its side rolled away with its centre
+        # of mass 1.2 mm off).
+        self.placement_ok = np.array([p.margin > self.com_margin for p in model.placements], dtype=bool)
         self._frames: dict = {}
         self._adhoc: list[GraspFrame] = []
         self._collider = None
@@ -346,6 +351,8 @@ class PlanningContext:
             V = len(self.model.placements)
             for a in range(V):
                 for b in range(a + 1, V):
+                    if not (self.placement_ok[a] and self.placement_ok[b]):
+                        continue
                     shared = graph.shared_grasps(a, b, tilt, same_angle=same_angle)
                     if len(shared):
                         # Grasps that are easy at both ends (smallest worst tilt) first.
@@ -560,7 +567,8 @@ def plan(
 
     # The regrasp graph: placement edges (cached per tilt limit) plus the problem's ends.
     adjacency = dict(ctx.placement_edges(tilt_deg, same_angle))
-    for v in range(V):
+    for v in np.flatnonzero(ctx.placement_ok):
+        v = int(v)
         if end_edge(gf_i, theta_i, v):
             adjacency[(v, INIT)] = [gf_i]
         if end_edge(gf_f, theta_f, v):
