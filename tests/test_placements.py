@@ -125,3 +125,26 @@ def test_scanned_faces_still_give_placements():
     for p in tolerant:  # and it really rests there: lowest point on the table
         R = matrix_from_quaternion(p.quat_wxyz)
         assert (h.vertices @ R[2] + p.position[2]).min() == pytest.approx(0, abs=1e-12)
+
+
+def test_a_round_side_is_supported_by_its_own_facet_only():
+    # A can of radius 2 cm, 48-sided, lying on its side: its facets are 2.6 mm wide and
+    # the next corners rise 0.34 mm over 2.6 mm beyond the facet's edge, a rock of 7.5
+    # degrees. With merge_tol 0.5 mm they would count as support, and the side would
+    # hold the centre of mass by 3.9 mm; rocking at most 1 degree, the support is the
+    # facet itself and the margin half its width, 1.3 mm (a centre of mass a millimetre
+    # off rolls such a part away in physics). The flat ends keep their whole disc.
+    r, sections = 0.02, 48
+    can = trimesh.creation.cylinder(radius=r, height=0.05, sections=sections)
+    h = build_hulls(can.vertices, 0.0)
+    step = 2 * np.pi / sections
+    half = r * np.sin(step / 2)
+    beyond = r * (np.sin(1.5 * step) - np.sin(0.5 * step))
+    for rock, expect in ((1.0, half), (10.0, half + beyond)):
+        p = compute_placements(h.vertices, h.faces, np.zeros(3), margin=0.0, merge_tol=0.0005, rock_deg=rock)
+        sides = [q for q in p if abs(q.normal_obj[2]) < 0.5]
+        ends = [q for q in p if abs(q.normal_obj[2]) > 0.5]
+        assert len(ends) == 2
+        assert all(q.margin == pytest.approx(r * np.cos(step / 2), rel=1e-3) for q in ends)
+        assert len(sides) == sections
+        assert all(q.margin == pytest.approx(expect, rel=0.02) for q in sides)

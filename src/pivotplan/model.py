@@ -41,7 +41,9 @@ __all__ = [
 ]
 
 #: Bumped whenever the pipeline's results change; part of every cache key.
-MODEL_VERSION = 4  # 4: multi-body meshes joined (touching and overlapping pieces)
+MODEL_VERSION = (
+    5  # 4: multi-body meshes joined; 5: placements supported only by vertices reached within 1 deg of rocking
+)
 
 #: ``progress(stage, done, total)`` is called as the pipeline advances.
 Progress = Callable[[str, int, int], None]

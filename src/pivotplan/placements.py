@@ -112,6 +112,27 @@ def merge_coplanar_faces(
     return labels, normals, offsets
 
 
+def _support_points(vertices, n, h, u, v, face2, merge_tol, rock) -> np.ndarray:
+    """2D points (in ``u, v``) that support the object resting on the face ``face2``.
+
+    The face's own polygon plus every vertex within ``merge_tol`` of its plane
+    (``n . x = h``) that the object tips onto by rocking at most ``atan(rock)`` about
+    the face's edges: height ``d`` over the plane, distance ``r`` beyond the edge's
+    line, ``d <= rock r``.
+    """
+    d = h - vertices @ n
+    cand = vertices[d <= merge_tol]
+    d = d[d <= merge_tol]
+    pts = np.column_stack([cand @ u, cand @ v])
+    a = face2
+    e = np.roll(face2, -1, axis=0) - a
+    inward = np.column_stack([-e[:, 1], e[:, 0]]) / np.linalg.norm(e, axis=1)[:, None]
+    s_edge = np.einsum("mkj,kj->mk", pts[:, None, :] - a[None], inward)  # >= 0 inside each edge
+    beyond = np.maximum(-s_edge.min(axis=1), 0.0)
+    ok = d <= rock * beyond + 1e-12 * (1.0 + np.abs(h))
+    return np.vstack([face2, pts[ok]])
+
+
 def placement_pose(normal_obj: np.ndarray, vertices: np.ndarray, com: np.ndarray):
     """Rotation and position that rest the object on the facet with ``normal_obj``.
 
@@ -143,6 +164,7 @@ def compute_placements(
     margin: float,
     tol: float | None = None,
     merge_tol: float | None = None,
+    rock_deg: float = 1.0,
 ) -> tuple[Placement, ...]:
     """Stable placements of the object.
 
@@ -165,6 +187,13 @@ def compute_placements(
         over the object's size): the margin is measured on their polygon. Scanned
         meshes have no exactly flat faces, only many small facets, so without this a
         scanned cube has no robust placement. Default: ``tol`` (exact faces only).
+    rock_deg : float
+        ... but only those the object tips onto within this angle: a vertex ``d`` above
+        the facet's plane and ``r`` outside its polygon is reached by rocking about the
+        polygon's edge by ``atan(d / r)``. A scanned flat face's bumps qualify (a tenth
+        of a millimetre over centimetres); the next facets of a round hull do not (a
+        marker on its side rocked 4.7 degrees to reach them and, with its centre of mass
+        a millimetre off, rolled away in the replay).
 
     Returns
     -------
@@ -192,6 +221,7 @@ def compute_placements(
     rad = np.zeros(g)
     np.maximum.at(rad, lab_v, np.linalg.norm(xyz_v - cen[lab_v], axis=1))
     merge_tol = tol if merge_tol is None else max(merge_tol, tol)
+    rock = float(np.tan(np.radians(rock_deg)))
     # The object must really rest on the facet (exact margin > 0); robustness is then
     # measured on the polygon of all vertices within merge_tol of its plane.
     maybe = np.flatnonzero(np.linalg.norm(c_proj - cen, axis=1) < 3.0 * rad + tol)
@@ -230,8 +260,7 @@ def compute_placements(
         if not polygon_signed_distance(c2, poly2) > 0:  # it does not even rest there
             continue
         if merge_tol > tol:
-            near = hull_vertices[hull_vertices @ n >= h - merge_tol]
-            poly2 = convex_polygon_2d(np.column_stack([near @ u, near @ v]))
+            poly2 = convex_polygon_2d(_support_points(hull_vertices, n, h, u, v, poly2, merge_tol, rock))
         m = polygon_signed_distance(c2, poly2)
         if not m > margin:
             continue
