@@ -26,7 +26,9 @@ def test_tiny_part_warns_and_is_refused(write_mesh, tmp_path):
     path = write_mesh(primitive("box", 0.0039), name="tiny.stl")
     cache = tmp_path / "cache"
     with pytest.warns(pivotplan.ModelWarning, match="3.9 mm across") as caught:
-        with pytest.raises(ModelError, match="no placement has a usable grasp at any tilt limit") as exc:
+        with pytest.raises(
+            ModelError, match=r"no placement has a usable grasp at any tilt limit|no antipodal grasp fits"
+        ) as exc:
             pivotplan.prepare(path, cache=cache)
     (warning,) = _size_warnings(caught)
     assert "--units" in warning and "--gripper" in warning and "140 mm" in warning

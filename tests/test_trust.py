@@ -59,11 +59,11 @@ def _solved_and_checked(tmp_path, name, size, *, tilts, seeds, n):
 SAMPLE = [
     ("box", 0.05),
     ("box", "normalized"),
-    ("bar", 0.02),
+    ("bar", 0.05),
     ("cube", 0.1),
     ("hex-nut", 0.05),
     ("l-bracket", 0.3),
-    ("wedge", 0.05),
+    ("wedge", 0.1),
     ("pin", 0.1),
 ]
 

@@ -41,9 +41,9 @@ __all__ = [
 ]
 
 #: Bumped whenever the pipeline's results change; part of every cache key.
-MODEL_VERSION = (
-    5  # 4: multi-body meshes joined; 5: placements supported only by vertices reached within 1 deg of rocking
-)
+# 4: multi-body meshes joined; 5: placement support within 1 deg of rocking; 6: grasps at
+# least a fingertip pad wide
+MODEL_VERSION = 6
 
 #: ``progress(stage, done, total)`` is called as the pipeline advances.
 Progress = Callable[[str, int, int], None]
@@ -404,7 +404,10 @@ def build_model(
         tm,
         n_samples=gs.n_samples,
         finger_friction=gs.finger_friction,
-        min_width=gripper.min_opening,
+        # Two contacts closer than a fingertip pad are the two sides of a sharp edge,
+        # not two faces: such a grasp is no hinge (in the replay a wedge held across
+        # 0.24 mm of its 22 degree edge swung 40 degrees about the other axes).
+        min_width=max(gripper.min_opening, gripper.pad_height),
         max_width=gripper.max_opening,
         rng=rng,
     )
@@ -412,10 +415,15 @@ def build_model(
     timings["grasps"] = time.perf_counter() - t
     if len(order) == 0:
         ext = np.ptp(mesh.vertices, axis=0)
+        hint = _units_hint(float(np.max(ext)), gripper, settings)
+        small = float(np.max(ext)) < _size_limits(gripper)[0]
         raise ModelError(
-            f"no antipodal grasp fits the gripper (opening {gripper.min_opening:.3g} to "
-            f"{gripper.max_opening:.3g} m; object extents {np.round(ext, 4).tolist()} m); use a "
-            "gripper with a wider opening (--gripper), --normalize, or check --units"
+            ("the object is too small for the gripper: " if small else "")
+            + "no antipodal grasp fits the gripper (grasp widths "
+            + f"{max(gripper.min_opening, gripper.pad_height):.3g} to {gripper.max_opening:.3g} m: "
+            "at least a fingertip pad, at most the opening; object extents "
+            + f"{np.round(ext, 4).tolist()} m); use a gripper that fits (--gripper), --normalize, "
+            + f"or check --units{hint}"
         )
 
     t = step("gripper angles")
