@@ -262,3 +262,34 @@ def test_bench_writes_plans_that_fail_the_replay(small_box, tmp_path, monkeypatc
     (piv,) = [s for s in summary["summary"] if s["planner"] == "pivoting"]
     assert (piv["sim_failed"], piv["sim_failures"]) == (1, {"toppled": 1})
     assert "1 x toppled" in (out / "summary.md").read_text()
+
+
+def test_bench_takes_the_planning_options(small_box, tmp_path):
+    # The uncertainties a user states reach every batch: a tight axis height error keeps
+    # pivots away from under the axis, and the summary records what was planned with.
+    from pivotplan.cli import main
+
+    out = tmp_path / "out"
+    args = ["bench", str(small_box), "--no-normalize", "--n", "6", "--tilts", "20", "--workers", "1"]
+    args += ["--no-progress"]
+    main(
+        [
+            *args,
+            "--sim-per-batch",
+            "0",
+            "--out-dir",
+            str(out),
+            "--height-error",
+            "0.004",
+            "--friction",
+            "0.4:0.6",
+        ]
+    )
+    meta = json.loads((out / "summary.json").read_text())["meta"]["planner"]
+    assert meta["height_error"] == 0.004 and meta["friction_range"] == [0.4, 0.6]
+    strict = sum(
+        r["status"] == "solved" for r in read_rows(out / "problems.csv") if r["planner"] == "pivoting"
+    )
+    main([*args, "--sim-per-batch", "0", "--out-dir", str(tmp_path / "loose"), "--height-error", "0"])
+    loose = read_rows(tmp_path / "loose" / "problems.csv")
+    assert sum(r["status"] == "solved" for r in loose if r["planner"] == "pivoting") > strict

@@ -8,6 +8,7 @@ exit code 2; no traceback is shown unless ``PIVOTPLAN_DEBUG=1``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -398,7 +399,7 @@ def _planner_settings(args):
 
     mu, mu_range = args.friction
     kw = {
-        "tilt_limit_deg": args.tilt_limit_deg,
+        "tilt_limit_deg": getattr(args, "tilt_limit_deg", 40.0),
         "friction_table": mu,
         "friction_range": mu_range,
         "robust": not args.no_robust,
@@ -601,14 +602,15 @@ def cmd_check(args) -> int:
     return worst
 
 
-def _planning_options(p: argparse.ArgumentParser) -> None:
+def _planning_options(p: argparse.ArgumentParser, *, tilt: bool = True) -> None:
     g = p.add_argument_group("planning options")
-    g.add_argument(
-        "--tilt-limit-deg",
-        type=_tilt,
-        default=40.0,
-        help="tilt limit for problems that do not give one (default 40)",
-    )
+    if tilt:  # bench poses its problems at its own tilt limits (--tilts)
+        g.add_argument(
+            "--tilt-limit-deg",
+            type=_tilt,
+            default=40.0,
+            help="tilt limit for problems that do not give one (default 40)",
+        )
     g.add_argument(
         "--friction",
         type=_friction,
@@ -925,6 +927,7 @@ def cmd_bench(args) -> int:
         sim_per_batch=args.sim_per_batch,
         normalize=not args.no_normalize,
         units=args.units,
+        planner=_planner_settings(args),
     )
     labels = [object_label(s) for s in specs]
     if len(set(labels)) != len(labels):
@@ -979,6 +982,11 @@ def cmd_bench(args) -> int:
         "workers": workers,
         "wall_s": round(wall, 1),
         "sim_per_batch": args.sim_per_batch,
+        # JSON has no infinity: an unbounded setting is null.
+        "planner": {
+            k: (None if isinstance(v, float) and not np.isfinite(v) else v)
+            for k, v in dataclasses.asdict(settings.planner).items()
+        },
     }
     header = (
         f"# pivotplan bench\n\n{len(specs)} objects ({', '.join(labels)}), {n} problems per object and tilt "
@@ -1155,6 +1163,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-normalize", action="store_true", help="keep the objects' own size (default 1 m cube)"
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    _planning_options(p, tilt=False)
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("objects", help="list the built-in objects")

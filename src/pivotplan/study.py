@@ -29,6 +29,7 @@ from .errors import PivotplanError, SettingsError
 
 if TYPE_CHECKING:
     from .planfile import Plan
+    from .planner import PlannerSettings
 
 __all__ = [
     "PAPER",
@@ -78,6 +79,9 @@ class StudySettings:
         Scale each object to a 1 m cube, as in the paper.
     units : str or None
         Units of user mesh files (collections know their own).
+    planner : PlannerSettings or None
+        Options of both planners (the uncertainties, friction, workspace); None: the
+        defaults. The problems' own tilt limits hold.
     """
 
     n: int = 100
@@ -86,6 +90,7 @@ class StudySettings:
     sim_per_batch: int = 1
     normalize: bool = True
     units: str | None = None
+    planner: PlannerSettings | None = None
 
     def __post_init__(self):
         if not (isinstance(self.n, int) and self.n >= 1):
@@ -297,7 +302,7 @@ def study_batch(spec: str, tilt: float, settings: StudySettings) -> BatchResult:
     solved_plans: dict[str, list] = {p: [] for p in PLANNERS}
     by_row: dict[int, tuple] = {}  # row index -> (problem, plan) of every solved plan
     for planner in PLANNERS:
-        ctx = PlanningContext(model)
+        ctx = PlanningContext(model, settings.planner)
         for prob in problems:
             t0 = time.perf_counter()
             p = plan(model, prob, planner, context=ctx)
