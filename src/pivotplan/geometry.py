@@ -59,6 +59,11 @@ def point_triangle_distance(points: np.ndarray, triangles: np.ndarray) -> np.nda
         t_ab = d1 / (d1 - d3)
         t_ac = d2 / (d2 - d6)
         t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+    # A degenerate (zero-area) triangle has no face region: take its corner a, an upper
+    # bound that the edge regions below refine; its neighbours give the true distance.
+    bad = ~np.isfinite(v_face) | ~np.isfinite(w_face)
+    v_face = np.where(bad, 0.0, v_face)
+    w_face = np.where(bad, 0.0, w_face)
     # Default: inside the face region.
     closest = a + v_face[..., None] * ab + w_face[..., None] * ac
     cond_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
