@@ -120,3 +120,64 @@ def test_tied_corners_count_as_contact():
     # Without the band the noise decides, and the set shrinks to a corner.
     cs0 = contact_sets(V[None], plane, 0.0, robust=False, tie=0.0)
     assert cs0.x_hi[0] - cs0.x_lo[0] < 1.0
+
+
+def _pivot_runs(plan, vertices):
+    """For every run of pivot waypoints: per waypoint (lever L, axis height h over the
+    real contact, in-plane share s), in the pivot plane; a list of (k, 3) arrays."""
+    from pivotplan.rotations import matrix_from_quaternion
+
+    D = float(np.linalg.norm(np.ptp(vertices, axis=0)))
+    runs, run = [], []
+    for k, w in enumerate(plan.waypoints):
+        pivoting = w.mode == "pivot" and k > 0 and plan.waypoints[k - 1].grasp == w.grasp
+        if not pivoting:
+            if run:
+                runs.append(np.array(run))
+            run = []
+            continue
+        R = matrix_from_quaternion(w.object_quat_wxyz)
+        V = vertices @ R.T + w.object_pos
+        axis = matrix_from_quaternion(w.gripper_quat_wxyz)[:, 0]
+        x_p = np.cross(axis, [0.0, 0.0, 1.0])
+        s = float(np.linalg.norm(x_p))
+        x_p /= s
+        y_p = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
+        y_p /= np.linalg.norm(y_p)
+        low = V[V[:, 2] <= V[:, 2].min() + 1e-6 * D]
+        q = np.asarray(w.gripper_pos)
+        run.append((np.abs((low - q) @ x_p).min(), ((q - low) @ y_p).max(), s))
+    if run:
+        runs.append(np.array(run))
+    return runs
+
+
+@pytest.mark.parametrize(("name", "size"), [("box", 0.05), ("l-bracket", 0.08)])
+def test_a_pivot_ends_only_where_the_height_error_is_small(tmp_path, name, size):
+    # While a pivot goes on, the arm's height error plus the grasp error (0.6 mm) may turn
+    # the object by up to pivot_swing_deg (10); where it ends (in a roll, at a release,
+    # at the goal) the error stays in the plan, so there it must be within
+    # pivot_error_deg (4). Checked on the real mesh's contact, which lies inside the
+    # planner's contact sets.
+    from pivotplan.mechanics import absorbs_height_error
+
+    path = tmp_path / f"{name}.stl"
+    primitive(name, size).export(path)
+    model = pivotplan.prepare(path, cache=False)
+    ctx = PlanningContext(model)
+    st = ctx.settings
+    dz = st.height_error + st.grasp_margin
+    ends = swings = 0
+    for tilt in (20, 40):
+        for prob in sample_problems(model, 6, tilt_limit_deg=tilt, rng=np.random.default_rng(2)):
+            p = plan(model, prob, context=ctx)
+            if not p.solved:
+                continue
+            for run in _pivot_runs(p, model.mesh.vertices):
+                L, h, s = run[:, 0], run[:, 1], run[:, 2]
+                assert absorbs_height_error(L, h, dz / s, st.pivot_swing_deg).all()
+                assert absorbs_height_error(L[-1:], h[-1:], dz / s[-1], st.pivot_error_deg).all()
+                ends += 1
+                swings += int((~absorbs_height_error(L, h, dz / s, st.pivot_error_deg)).sum())
+    assert ends >= 3
+    assert swings > 0  # the two levels matter: some pivot states swing more than 4 degrees

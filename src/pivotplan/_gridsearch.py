@@ -200,11 +200,19 @@ def _fill_column(
     z_min,
     z_max,
     R_col,
-    stable,
+    basic,
+    tneed,
     feasible,
     goal_cells,
 ):
-    """Compute column j of the grid on demand: object rotation, stability, usable cells."""
+    """Compute column j of the grid on demand: object rotation, stability, usable cells.
+
+    ``basic[j]``: condition (3) with its margins, the lever margin and the normal-force
+    bound (``mechanics.stable_pivot`` without the height error). ``tneed[j]``: the turn
+    (radians) by which the axis height error turns the object here, for the nearest
+    contact and the highest axis (``mechanics.absorbs_height_error``): inf where the
+    error would carry the contact under the axis, 0 without an error.
+    """
     R = np.empty((3, 3))
     _rotate_axis_angle(n_axis, d * j * math.pi / 180.0, R)
     Rj = R @ R_s
@@ -220,6 +228,7 @@ def _fill_column(
     col_ok = h >= z_min - 1e-12 and h + hausdorff <= z_max + 1e-12
     # Bottom level: robust Theorem 1 against the contact set of Theorem 3.
     st = False
+    t_need = 0.0
     if gravity_ok:
         # The contact set of mechanics.contact_sets: the slice of P^ below zmin + d_H
         # + tie (vertices and edge crossings), grown by d_H; non-robust: the vertices
@@ -282,12 +291,19 @@ def _fill_column(
             and lever_l * max_force >= (c_x + com_margin) - (q_x - grasp_margin)
         )
         if st and dz_plane > 0.0:
-            # mechanics.absorbs_height_error for the nearest contact, highest axis.
+            # The turn t that lowers the nearest contact by dz on its circle about Q:
+            # L sin t + h cos t = dz + h, i.e. r sin(t + a) = dz + h with r = |O - Q|
+            # and a = atan2(h, L); none when dz + h > r (the contact would pass under
+            # the axis).
             lever = lever_r if q_x - grasp_margin > c_x + com_margin else lever_l
             hh = max((q_y + grasp_margin) - y_lo, 0.0)
-            t = min(max_turn, math.atan2(lever, hh))
-            st = lever * math.sin(t) - hh * (1.0 - math.cos(t)) >= dz_plane
-    stable[j] = st
+            rr = math.sqrt(lever * lever + hh * hh)
+            if dz_plane + hh > rr:
+                t_need = _INF
+            else:
+                t_need = math.asin((dz_plane + hh) / rr) - math.atan2(hh, lever)
+    basic[j] = st
+    tneed[j] = t_need if st else _INF
     goal_set = goal_cells.shape[0] > 0
     nr = feasible.shape[1]
     for i in range(nr):
@@ -296,6 +312,23 @@ def _fill_column(
         feasible[j, i] = ok
         if goal_set:
             goal_cells[j, i] = ok and goal_lookup[k]
+
+
+@njit(cache=True)
+def _swing_ok(j, basic, tneed, max_swing):
+    """Whether column j may be pivoted through: the height error turns the object by at
+    most ``max_swing`` there, and every column within that turn is stable (basic).
+    Columns are one degree apart; beyond the grid counts as not stable."""
+    J1 = basic.shape[0]
+    if not basic[j] or tneed[j] > max_swing:
+        return False
+    k = int(math.ceil(tneed[j] * 180.0 / math.pi - 1e-9))
+    if j + k >= J1:
+        return False
+    for m in range(max(0, j - k), j + k + 1):
+        if not basic[m]:
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -346,6 +379,7 @@ def grid_search(
     plane_y,
     dz_plane,
     max_turn,
+    max_swing,
 ):
     """Least-gripper-rotation path on the grid, one direction of object rotation.
 
@@ -396,6 +430,9 @@ def grid_search(
     plane_y, dz_plane, max_turn
         In-plane up direction (3,), the axis height error in the plane (metres) and
         the largest turn that may absorb it (radians): ``mechanics.absorbs_height_error``.
+    max_swing : float
+        The largest turn (radians) the height error may cause while a pivot goes on;
+        where a pivot ends the error must be within ``max_turn``.
 
     Returns
     -------
@@ -410,6 +447,8 @@ def grid_search(
         Goal cells tried, and the last stage-2 failure code.
     """
     J1, nr = feasible.shape
+    basic = np.zeros(J1, dtype=np.bool_)
+    tneed = np.full(J1, _INF)
     pre = np.full((J1, nr), _INF)
     post = np.full((J1, nr), _INF)
     goal_set = goal_cells.shape[0] > 0
@@ -450,11 +489,17 @@ def grid_search(
         z_min,
         z_max,
         R_col,
-        stable,
+        basic,
+        tneed,
         feasible,
         goal_cells,
     )
     _fill_column(0, *fill_args)
+    filled = 1  # columns 0 .. filled - 1 are computed
+    # Columns a height error may turn the object into: at most ceil(max_swing) on
+    # either side, which the look-ahead fills first.
+    K = int(math.ceil(max_swing * 180.0 / math.pi - 1e-9))
+    sstate = np.zeros(J1, dtype=np.int8)  # stable[j]: 0 unknown, 1 yes, 2 no
     any_source = False
     for i in range(nr):
         if sources[i] and feasible[0, i]:
@@ -467,8 +512,30 @@ def grid_search(
     R_goal = R_f.copy()
     tried = np.zeros(nr, dtype=np.bool_)
     for j in range(J1):
+        # stable[j] (the grid's pivot columns): the height error turns the object by at
+        # most max_swing here, every column it may turn into is stable (basic), and
+        # the run of such columns from j on reaches one where the error is within
+        # max_turn before it ends: a pivot that ends (in a roll, at the goal) keeps its
+        # error, so it may only end where that error is small.
+        if sstate[j] == 0:
+            e = j
+            val = False
+            while e < J1:
+                while filled < J1 and filled <= e + K:
+                    _fill_column(filled, *fill_args)
+                    filled += 1
+                if not _swing_ok(e, basic, tneed, max_swing):
+                    break
+                if tneed[e] <= max_turn:
+                    val = True
+                    break
+                e += 1
+            for m in range(j, min(e, J1 - 1) + 1):
+                sstate[m] = 1 if val else 2
+            if not val and e < J1:
+                sstate[e] = 2
+        stable[j] = sstate[j] == 1
         if j > 0:
-            _fill_column(j, *fill_args)
             if stable[j - 1] and stable[j]:
                 for i in range(nr):
                     v = c[i]
@@ -507,6 +574,8 @@ def grid_search(
                 continue
             if (not exact_goal) and (not stable[j]):
                 continue
+            if stable[j] and tneed[j] > max_turn:  # a pivot ending here keeps its error
+                continue
             total0 = c[r] + abs(g - (r - row0))
             if total0 + roll0 >= best:
                 continue
@@ -539,6 +608,8 @@ def grid_search(
         # column, and try the reachable goal cells cheapest first. Along the roll the
         # gripper's -z_world is a(t) cos(theta) + b(t) sin(theta): one table per column
         # settles the tilt of every candidate before the full check.
+        if stable[j] and tneed[j] > max_turn:  # a pivot ending here keeps its error
+            continue
         R_t = yaw_towards(R_f, R_col[j])
         axis_t, angle_t = relative_axis_angle(R_col[j], R_t)
         roll_t = angle_t * 180.0 / math.pi

@@ -140,6 +140,7 @@ class Limits:
     lever_margin: float
     height_error: float
     pivot_error_deg: float
+    pivot_swing_deg: float
     max_normal_force: float
     min_gravity_share: float
     max_turn_deg: int
@@ -347,6 +348,7 @@ def plan_pivoting(
             np.ascontiguousarray(plane.y, dtype=float),
             dz_plane,
             float(np.radians(lim.pivot_error_deg)),
+            float(np.radians(max(lim.pivot_swing_deg, lim.pivot_error_deg))),
         )
         reached += n_reached
         code2 = code or code2
@@ -390,7 +392,12 @@ def plan_pivoting(
     psis = np.array([ci - i0 for _, ci in cells], dtype=float)
     modes = ["pivot"]
     for (j0, r0), (j1, r1) in itertools.pairwise(cells):
-        modes.append("roll" if (j1 - j0) == 1 and (r1 - r0) == d else "pivot")
+        # A step that turns gripper and object together is a roll only where the grid
+        # forces it (a column that is not stable); between stable columns it is a pivot
+        # whose gripper follows the object, so a pivot run ends only where the grid
+        # allows it to end (see _gridsearch.grid_search).
+        forced = not (stable[j0] and stable[j1])
+        modes.append("roll" if (j1 - j0) == 1 and (r1 - r0) == d and forced else "pivot")
     if abs(goal_psi - psis[-1]) > 1e-9:  # the last fraction of a degree, pivoting
         phis = np.append(phis, phis[-1])
         psis = np.append(psis, goal_psi)

@@ -83,9 +83,13 @@ class PlannerSettings:
         under the axis, and past ``L^2 / 2h`` (h: the axis height over the contact)
         carries the contact under the axis (``mechanics.absorbs_height_error``).
     pivot_error_deg : float
-        The object-angle error that height and grasp errors may cause while pivoting,
-        degrees (default 4: under the replay's 5 degree final-error threshold, since a
-        pivot that ends in a roll keeps its error).
+        The object-angle error that height and grasp errors may cause where a pivot
+        ends (in a roll, at the goal or a release), degrees (default 4: under the
+        replay's 5 degree final-error threshold, since such a pivot keeps its error).
+    pivot_swing_deg : float
+        The larger error accepted while a pivot goes on, degrees (default 10, half the
+        replay's topple threshold): there it only swings the object for a while, so
+        every column within that swing must be stable too.
     max_normal_force : float
         Largest table normal force while pivoting, in object weights (default 10):
         ``N = W |Q_x - C_x| / |Q_x - O_x|`` grows without bound as the contact nears the
@@ -132,6 +136,7 @@ class PlannerSettings:
     lever_margin: float = 0.0
     height_error: float = 0.0003
     pivot_error_deg: float = 4.0
+    pivot_swing_deg: float = 10.0
     max_normal_force: float = 10.0
     table_clearance: float = 0.0
     lift_clearance: float | None = None
@@ -160,6 +165,8 @@ class PlannerSettings:
                 )
         if not (np.isfinite(self.pivot_error_deg) and 0 < self.pivot_error_deg < 90):
             raise SettingsError(f"pivot_error_deg must be within (0, 90), got {self.pivot_error_deg!r}")
+        if not (np.isfinite(self.pivot_swing_deg) and 0 < self.pivot_swing_deg < 45):
+            raise SettingsError(f"pivot_swing_deg must be within (0, 45), got {self.pivot_swing_deg!r}")
         if not self.max_normal_force >= 1:  # inf allowed: no bound
             raise SettingsError(
                 f"max_normal_force must be >= 1 object weight (inf: no bound), got {self.max_normal_force!r}"
@@ -377,6 +384,7 @@ class PlanningContext:
             lever_margin=self.lever_margin,
             height_error=float(s.height_error),
             pivot_error_deg=float(s.pivot_error_deg),
+            pivot_swing_deg=float(s.pivot_swing_deg),
             max_normal_force=float(s.max_normal_force),
             min_gravity_share=s.min_gravity_share,
             max_turn_deg=int(s.max_turn_deg),
@@ -439,6 +447,7 @@ def _warm_up() -> None:
             v3,
             0.0,
             0.1,
+            0.2,
         )
     integrate_positions(
         np.stack([eye, eye]),
@@ -866,6 +875,7 @@ def _build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments
             "lever_margin": float(ctx.lever_margin),
             "height_error": float(s.height_error),
             "pivot_error_deg": float(s.pivot_error_deg),
+            "pivot_swing_deg": float(s.pivot_swing_deg),
             # JSON has no infinity: no bound is null.
             "max_normal_force": float(s.max_normal_force) if np.isfinite(s.max_normal_force) else None,
         },
