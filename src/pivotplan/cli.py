@@ -406,6 +406,7 @@ def _planner_settings(args):
         "grasp_margin": args.grasp_error,
         "height_error": args.height_error,
         "pivot_error_deg": args.pivot_error_deg,
+        "pivot_swing_deg": args.pivot_swing_deg,
         "max_normal_force": args.max_normal_force,
     }
     if args.workspace_min is not None:
@@ -658,7 +659,14 @@ def _planning_options(p: argparse.ArgumentParser, *, tilt: bool = True) -> None:
         "--pivot-error-deg",
         type=_positive,
         default=4.0,
-        help="object-angle error that height and grasp errors may cause while pivoting (default 4)",
+        help="object-angle error that height and grasp errors may leave where a pivot ends "
+        "(in a roll, at the goal, at a release; default 4)",
+    )
+    g.add_argument(
+        "--pivot-swing-deg",
+        type=_positive,
+        default=10.0,
+        help="the larger error they may cause while a pivot goes on (default 10)",
     )
     g.add_argument(
         "--max-normal-force",
