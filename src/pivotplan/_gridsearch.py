@@ -315,13 +315,17 @@ def _fill_column(
 
 
 @njit(cache=True)
-def _swing_ok(j, basic, tneed, max_swing):
+def _swing_ok(j, basic, tneed, max_turn, max_swing):
     """Whether column j may be pivoted through: the height error turns the object by at
-    most ``max_swing`` there, and every column within that turn is stable (basic).
-    Columns are one degree apart; beyond the grid counts as not stable."""
+    most ``max_turn`` there, or by at most ``max_swing`` with every column within that
+    turn stable (basic). Columns are one degree apart; beyond the grid counts as not
+    stable. (Within ``max_turn`` no neighbour is asked for, as in the one-level rule
+    that the replay validated.)"""
     J1 = basic.shape[0]
     if not basic[j] or tneed[j] > max_swing:
         return False
+    if tneed[j] <= max_turn:
+        return True
     k = int(math.ceil(tneed[j] * 180.0 / math.pi - 1e-9))
     if j + k >= J1:
         return False
@@ -524,7 +528,7 @@ def grid_search(
                 while filled < J1 and filled <= e + K:
                     _fill_column(filled, *fill_args)
                     filled += 1
-                if not _swing_ok(e, basic, tneed, max_swing):
+                if not _swing_ok(e, basic, tneed, max_turn, max_swing):
                     break
                 if tneed[e] <= max_turn:
                     val = True
@@ -574,8 +578,13 @@ def grid_search(
                 continue
             if (not exact_goal) and (not stable[j]):
                 continue
-            if stable[j] and tneed[j] > max_turn:  # a pivot ending here keeps its error
-                continue
+            # A pivot that ends here keeps its error: only a cell rolled into (from a
+            # column that is not a pivot column, no turning within this one) may end
+            # stage 1 where the error is not small.
+            if stable[j] and tneed[j] > max_turn:
+                rolled_in = (j == 0 or not stable[j - 1]) and pre[j, r] == c[r] and exact_goal
+                if not rolled_in:
+                    continue
             total0 = c[r] + abs(g - (r - row0))
             if total0 + roll0 >= best:
                 continue
@@ -608,8 +617,7 @@ def grid_search(
         # column, and try the reachable goal cells cheapest first. Along the roll the
         # gripper's -z_world is a(t) cos(theta) + b(t) sin(theta): one table per column
         # settles the tilt of every candidate before the full check.
-        if stable[j] and tneed[j] > max_turn:  # a pivot ending here keeps its error
-            continue
+        pivot_end_ok = not (stable[j] and tneed[j] > max_turn)  # see the single goal above
         R_t = yaw_towards(R_f, R_col[j])
         axis_t, angle_t = relative_axis_angle(R_col[j], R_t)
         roll_t = angle_t * 180.0 / math.pi
@@ -646,6 +654,8 @@ def grid_search(
             if r < 0 or rc + roll_t >= best:
                 break
             tried[r] = True
+            if not (pivot_end_ok or ((j == 0 or not stable[j - 1]) and pre[j, r] == rc)):
+                continue
             reached += 1
             theta = theta0 + (r - row0) - d * j
             ct = math.cos(theta * math.pi / 180.0)
