@@ -93,29 +93,44 @@ def _label(family: str, name: str, size: float | None) -> str:
     return f"{name}@{size * 100:g}cm" if family == "primitives" else name
 
 
-def run_object(job: tuple) -> list[dict]:
-    """Plan, check and replay one object's problems; one row per problem."""
+def _load(job: tuple):
+    """(label, model) of a job's object, or (label, the row saying why it is refused)."""
     import pivotplan
-    from pivotplan.check import check_plan
-    from pivotplan.planner import PlanningContext, plan
-    from pivotplan.sampling import sample_problems
-    from pivotplan.simulate import Perturbation, simulate_plan
 
-    family, name, size, n, tilts, seed, perturb, folder, out = job
+    family, name, size, *_, folder, _ = job
     label = _label(family, name, size)
     try:
-        model = _model(family, name, size, folder)
+        return label, _model(family, name, size, folder)
     except pivotplan.PivotplanError as exc:
-        return [{"family": family, "object": label, "refused": str(exc)}]
+        return label, {"family": family, "object": label, "refused": str(exc)}
+
+
+def _problems(model, label: str, tilt: float, n: int, seed: int) -> list:
+    """The seeded problems of one object and tilt limit (none when none can be posed)."""
+    from pivotplan.sampling import sample_problems
+
+    rng = np.random.default_rng([seed, zlib.crc32(label.encode()), int(tilt)])
+    try:
+        return sample_problems(model, n, tilt_limit_deg=tilt, rng=rng, prefix=f"{label}-{tilt:g}-")
+    except ValueError:  # no orientation with a feasible grasp at this tilt limit
+        return []
+
+
+def run_object(job: tuple) -> list[dict]:
+    """Plan, check and replay one object's problems; one row per problem."""
+    from pivotplan.check import check_plan
+    from pivotplan.planner import PlanningContext, plan
+    from pivotplan.simulate import Perturbation, simulate_plan
+
+    family, _, _, n, tilts, seed, perturb, _, out = job
+    label, model = _load(job)
+    if isinstance(model, dict):
+        return [model]
     V, F = model.mesh.vertices, model.mesh.faces
     ctx = PlanningContext(model)
     rows = []
     for t in tilts:
-        rng = np.random.default_rng([seed, zlib.crc32(label.encode()), int(t)])
-        try:
-            problems = sample_problems(model, n, tilt_limit_deg=t, rng=rng, prefix=f"{label}-{t:g}-")
-        except ValueError:
-            continue
+        problems = _problems(model, label, t, n, seed)
         for prob in problems:
             t0 = time.perf_counter()
             p = plan(model, prob, context=ctx)
@@ -155,27 +170,19 @@ def run_object(job: tuple) -> list[dict]:
 
 def run_coverage(job: tuple) -> list[dict]:
     """Solved counts per tilt limit with the defaults and with the margins off."""
-    import pivotplan
     from pivotplan.planner import PlannerSettings, PlanningContext, plan
-    from pivotplan.sampling import sample_problems
 
-    family, name, size, n, tilts, seed, _, folder, _ = job
-    label = _label(family, name, size)
-    try:
-        model = _model(family, name, size, folder)
-    except pivotplan.PivotplanError as exc:
-        return [{"family": family, "object": label, "refused": str(exc)}]
+    family, _, _, n, tilts, seed, *_ = job
+    label, model = _load(job)
+    if isinstance(model, dict):
+        return [model]
     ctxs = {
         "defaults": PlanningContext(model),
         "margins off": PlanningContext(model, PlannerSettings(**UNCERTAINTY_OFF)),
     }
     rows = []
     for t in tilts:
-        rng = np.random.default_rng([seed, zlib.crc32(label.encode()), int(t)])
-        try:
-            problems = sample_problems(model, n, tilt_limit_deg=t, rng=rng)
-        except ValueError:
-            problems = []
+        problems = _problems(model, label, t, n, seed)
         row = {"family": family, "object": label, "tilt": t, "problems": n}
         for key, ctx in ctxs.items():
             row[key] = sum(plan(model, pr, context=ctx).solved for pr in problems)

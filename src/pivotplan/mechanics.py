@@ -239,7 +239,10 @@ def stable_pivot(
     height_error : float
         Error of the axis height over the table, in the pivot plane, metres: it must
         be absorbed within ``max_turn_deg`` (:func:`absorbs_height_error`) with the
-        nearest contact and the highest axis the sets allow.
+        nearest contact and the highest axis the sets allow. This is the test of a
+        state where a pivot ends; the grid search (``_gridsearch.grid_search``) also
+        lets a pivot pass through states that absorb it within the larger
+        ``pivot_swing_deg`` when every state within that swing is stable.
     max_turn_deg : float
 
     Returns
