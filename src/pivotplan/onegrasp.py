@@ -131,7 +131,6 @@ class Limits:
     z_min: float
     z_max: float
     table_clearance: float
-    friction: float
     friction_range: tuple[float, float]
     hausdorff: float
     robust: bool

@@ -375,7 +375,6 @@ class PlanningContext:
             z_min=float(self.workspace_min[2]),
             z_max=float(self.workspace_max[2]),
             table_clearance=s.table_clearance,
-            friction=s.friction_table,
             friction_range=self.friction_range,
             hausdorff=float(self.model.hull.hausdorff),
             robust=s.robust,
