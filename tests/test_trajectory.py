@@ -249,4 +249,4 @@ def test_arm_aware_planning_gives_plans_the_arm_can_execute(tmp_path, capsys):
     ]
     assert main(far) == 1
     lines = capsys.readouterr().out
-    assert "infeasible" in lines and "ur5e cannot follow" in lines, lines
+    assert "infeasible" in lines and "ur5e cannot reach the initial grasp" in lines, lines

@@ -88,6 +88,18 @@ def arm_options(p: argparse.ArgumentParser, *, robot_help: str) -> None:
     )
 
 
+def robot_options(g, *, robot_help: str) -> None:
+    """``--robot`` and ``--robot-base`` of the planning commands (``plan``, ``problems``)."""
+    g.add_argument("--robot", default=None, help=robot_help)
+    g.add_argument(
+        "--robot-base",
+        type=parse_base,
+        default=None,
+        metavar="X,Y,Z[,YAW_DEG]",
+        help="the arm's base in the world (default: the arm's own, in front of the table)",
+    )
+
+
 def tilt_deg(text: str) -> float:
     try:
         v = float(text)
@@ -247,18 +259,10 @@ def planning_options(p: argparse.ArgumentParser, *, tilt: bool = True) -> None:
         default=10.0,
         help="the larger error they may cause while a pivot goes on (default 10)",
     )
-    g.add_argument(
-        "--robot",
-        default=None,
-        help="an arm that must execute every held motion: ur5e or panda (default: none, only the "
+    robot_options(
+        g,
+        robot_help="an arm that must execute every held motion: ur5e or panda (default: none, only the "
         "workspace box and the tilt limit)",
-    )
-    g.add_argument(
-        "--robot-base",
-        type=parse_base,
-        default=None,
-        metavar="X,Y,Z[,YAW_DEG]",
-        help="the arm's base in the world (default: the arm's own, in front of the table)",
     )
     g.add_argument(
         "--max-normal-force",

@@ -21,6 +21,7 @@ from .options import (
     object_options,
     planner_settings,
     planning_options,
+    robot_options,
     tilt_deg,
 )
 from .progress import ItemBar, say, warm_planner
@@ -37,12 +38,18 @@ def cmd_problems(args) -> int:
     if args.n < 1:
         raise SettingsError("--n must be at least 1")
     report = load_model(args, progress=True)
+    arm = None
+    if args.robot is not None:
+        from ..planning.planner import PlannerSettings, PlanningContext
+
+        arm = PlanningContext(report.model, PlannerSettings(robot=args.robot, robot_base=args.robot_base)).reach
     try:
         problems = sample_problems(
             report.model,
             args.n,
             tilt_limit_deg=args.tilt_limit_deg,
             rng=np.random.default_rng(args.seed),
+            arm=arm,
         )
     except ValueError as exc:
         raise ProblemError(str(exc)) from None
@@ -67,10 +74,10 @@ def cmd_plan(args) -> int:
         raise SettingsError("give exactly one of --problems FILE, --problem JSON or --random")
     report = load_model(args, progress=not args.json)
     model = report.model
-    problems = _given_problems(args, model)
     settings = planner_settings(args)
     warm_planner()
     ctx = PlanningContext(model, settings)
+    problems = _given_problems(args, model, ctx)
     out_dir = Path(args.out_dir) if args.out_dir else None
     errors = unsolved = 0
     single = len(problems) == 1
@@ -93,8 +100,9 @@ def cmd_plan(args) -> int:
     return EXIT_INPUT if errors else EXIT_FAILED if unsolved else EXIT_OK
 
 
-def _given_problems(args, model) -> Sequence[Problem | ProblemError]:
-    """The problems of ``--problems``, ``--problem`` or ``--random`` (a ProblemError for each bad one)."""
+def _given_problems(args, model, ctx) -> Sequence[Problem | ProblemError]:
+    """The problems of ``--problems``, ``--problem`` or ``--random`` (a ProblemError for each
+    bad one); ``--random`` draws ends that the context's arm reaches, if it has one."""
     from ..planning.sampling import sample_problems
     from ..plans.problem import ProblemError, load_problems, problem_from_dict
 
@@ -118,6 +126,7 @@ def _given_problems(args, model) -> Sequence[Problem | ProblemError]:
                 tilt_limit_deg=args.tilt_limit_deg,
                 rng=np.random.default_rng(args.seed),
                 prefix=f"random-{args.seed}-",
+                arm=ctx.reach,
             )
         except ValueError as exc:
             raise ProblemError(str(exc)) from None
@@ -215,6 +224,7 @@ def add_problems(sub) -> None:
     p.add_argument("--tilt-limit-deg", type=tilt_deg, default=40.0, help="tilt limit (default 40)")
     p.add_argument("--seed", type=int, default=0, help="seed of the problem sampler (default 0)")
     p.add_argument("--out", default="-", help="output JSON Lines file ('-', the default: standard output)")
+    robot_options(p, robot_help="draw only ends this arm reaches from its base: ur5e or panda (default: none)")
     p.set_defaults(func=cmd_problems)
 
 

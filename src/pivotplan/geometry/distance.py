@@ -107,3 +107,79 @@ def points_to_convex_hull_distance(
         sel = outside[s : s + chunk]
         out[sel] = point_triangle_distance(points[sel], tris).min(axis=1)
     return out
+
+
+def segments_to_convex_hull_distance(
+    p0: np.ndarray,
+    p1: np.ndarray,
+    hull_points: np.ndarray,
+    *,
+    cutoff: float = np.inf,
+    iterations: int = 24,
+) -> np.ndarray:
+    """Distance from line segments to the convex hull of ``hull_points`` (0 where they meet).
+
+    Parameters
+    ----------
+    p0, p1 : (n, 3) float
+        Segment end points.
+    hull_points : (k, 3) float
+        Points spanning a full-dimensional convex polytope.
+    cutoff : float
+        Segments farther than this from the hull's bounding sphere get a lower bound of
+        their distance (at least ``cutoff``) instead of the exact one (it is cheaper).
+    iterations : int
+        Golden-section steps of the search along each segment.
+
+    Returns
+    -------
+    (n,) float
+
+    Notes
+    -----
+    The distance to a convex set is a convex function of the point, so along a segment
+    it is a convex function of the segment parameter: a golden-section search finds its
+    minimum; after ``iterations`` steps the parameter is within ``0.618^iterations`` of
+    the minimiser (2e-5 for 24), so the answer exceeds the distance by at most that times
+    the segment's length.
+    """
+    p0 = np.asarray(p0, dtype=float).reshape(-1, 3)
+    p1 = np.asarray(p1, dtype=float).reshape(-1, 3)
+    hull = ConvexHull(hull_points)
+    eq, tris = hull.equations, hull.points[hull.simplices]
+    centre = hull.points[hull.vertices].mean(axis=0)
+    rho = float(np.linalg.norm(hull.points[hull.vertices] - centre, axis=1).max())
+    d = p1 - p0
+    # The segment point nearest the centre bounds the distance from below: |x - c| - rho.
+    t_c = np.clip(np.einsum("ij,ij->i", centre - p0, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0, 1)
+    out = np.linalg.norm(p0 + t_c[:, None] * d - centre, axis=1) - rho
+    near = np.flatnonzero(out < cutoff)
+    if not len(near):
+        return out
+
+    def f(t: np.ndarray) -> np.ndarray:
+        x = p0[near] + t[:, None] * d[near]
+        val = np.zeros(len(x))
+        outside = (x @ eq[:, :3].T + eq[:, 3]).max(axis=1) > 0
+        if outside.any():
+            val[outside] = point_triangle_distance(x[outside], tris).min(axis=1)
+        return val
+
+    g = (np.sqrt(5.0) - 1.0) / 2.0
+    a, b = np.zeros(len(near)), np.ones(len(near))
+    c, e = b - g * (b - a), a + g * (b - a)
+    fc, fe = f(c), f(e)
+    best = np.minimum(f(a), f(b))
+    for _ in range(iterations):
+        left = fc < fe
+        b = np.where(left, e, b)
+        a = np.where(left, a, c)
+        best = np.minimum(best, np.minimum(fc, fe))
+        c_new, e_new = b - g * (b - a), a + g * (b - a)
+        # One new evaluation per step: the kept interior point is reused.
+        x_new = np.where(left, c_new, e_new)
+        f_new = f(x_new)
+        fe, fc = np.where(left, fc, f_new), np.where(left, f_new, fe)
+        c, e = np.where(left, c_new, e), np.where(left, c, e_new)
+    out[near] = np.minimum(best, np.minimum(fc, fe))
+    return out

@@ -72,6 +72,14 @@ class RegraspGraph:
             return np.flatnonzero(self.pair_min_tilt[v, w] <= tilt_limit_rad)
         return np.flatnonzero((self.min_tilt[v] <= tilt_limit_rad) & (self.min_tilt[w] <= tilt_limit_rad))
 
+    def restricted(self, allowed: np.ndarray) -> RegraspGraph:
+        """The graph with only the configurations ``allowed (v, g, a)`` bool usable (an
+        arm's reach: :func:`pivotplan.model.arm_reach.reachable_configurations`)."""
+        allowed = np.asarray(allowed, dtype=bool)
+        if allowed.shape != self.usable.shape:
+            raise ValueError(f"allowed has shape {allowed.shape}; the graph's is {self.usable.shape}")
+        return _graph(self.usable & allowed, self.tilt)
+
     def connectivity(self, tilt_limit_rad: float, *, same_angle: bool = False) -> np.ndarray:
         """Connectivity matrix M, ``(v, v)`` bool: placements sharing a grasp.
 
@@ -179,6 +187,13 @@ def build_regrasp_graph(
         clear = gripper_table_clearance(R, float(p.position[2]), grasps, gripper, angles)
         usable[v] = collision_free & (clear >= table_clearance)
         tilt[v] = gripper_tilt(R, grasps, angles)
+    return _graph(usable, tilt)
+
+
+def _graph(usable: np.ndarray, tilt: np.ndarray) -> RegraspGraph:
+    """The graph of ``usable (v, g, a)`` and ``tilt (v, g, a)`` (radians; stored as
+    float32, the thresholds from the values given), with its thresholds."""
+    n_v, n_g, n_a = usable.shape
     masked = np.where(usable, tilt, np.inf)
     min_tilt = masked.min(axis=2) if n_a else np.full((n_v, n_g), np.inf)
     pair = np.full((n_v, n_v, n_g), np.inf)

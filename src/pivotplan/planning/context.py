@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import hashlib
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..geometry.rotations import matrix_from_quaternion
+from ..model.cache import default_cache_dir
 from ..model.grasps import GraspSet
 from ..model.regrasp import gripper_table_clearance, gripper_tilt
 from ._gridrecords import warm_up
@@ -31,9 +33,19 @@ class PlanningContext:
     ----------
     model : ObjectModel
     settings : PlannerSettings
+    reach_cache : path or None
+        Where the arm's reach map is kept between runs (with ``settings.robot``):
+        ``"default"`` the model cache folder, None nowhere (built every time).
+
+    Attributes
+    ----------
+    graph : RegraspGraph
+        The model's regrasp graph; with a robot, restricted to the configurations its
+        reach map keeps (:mod:`pivotplan.model.arm_reach`).
+    reach_map : ReachMap or None
     """
 
-    def __init__(self, model, settings: PlannerSettings | None = None):
+    def __init__(self, model, settings: PlannerSettings | None = None, *, reach_cache: Path | str | None = "default"):
         self.model = model
         self.settings = settings or PlannerSettings()
         s = self.settings
@@ -70,6 +82,15 @@ class PlanningContext:
             if s.robot is not None
             else None
         )
+        self.graph = model.graph
+        self.reach_map = None
+        if self.reach is not None:
+            cache = default_cache_dir() if reach_cache == "default" else reach_cache
+            xy = (self.workspace_min[:2] + self.workspace_max[:2]) / 2.0
+            z = (float(self.workspace_min[2]), float(self.workspace_max[2]))
+            self.reach_map, allowed = self.reach.configurations(model, xy, z, None if cache is None else Path(cache))
+            self.graph = model.graph.restricted(allowed)
+            self.reach.set_object(self.simplified_vertices, float(model.hull.hausdorff))
         warm_up()
 
     # -- grasps ---------------------------------------------------------------
@@ -161,7 +182,7 @@ class PlanningContext:
 
     def usable_tilt(self, gf: GraspFrame, v: int) -> np.ndarray:
         """Tilt (radians) of grasp ``gf`` at placement ``v`` per gripper angle, inf where unusable."""
-        graph = self.model.graph
+        graph = self.graph
         if gf.index is not None:
             return np.where(graph.usable[v, gf.index], graph.tilt[v, gf.index].astype(float), np.inf)
         p = self.model.placements[v]
@@ -184,7 +205,7 @@ class PlanningContext:
         """Edges between placements and their grasps, cached per tilt limit and planner."""
         key = (float(tilt_limit_deg), bool(same_angle))
         if key not in self._edges:
-            graph = self.model.graph
+            graph = self.graph
             tilt = np.radians(tilt_limit_deg)
             edges = {}
             V = len(self.model.placements)

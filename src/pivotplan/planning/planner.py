@@ -121,7 +121,28 @@ def _problem_ends(ctx: PlanningContext, problem: Problem, lim: Limits, tilt_deg:
             )
         if not bool(e.grasp.free_at(np.degrees(e.grasp.angle(e.R_obj2world.T @ e.R_grip2world)))):
             return PlanStatus.INFEASIBLE, f"the {which} gripper collides with the object"
+    if ctx.reach is not None:
+        why = _initial_out_of_reach(ctx, ends[0])
+        if why:
+            return PlanStatus.INFEASIBLE, why
     return ends[0], ends[1]
+
+
+def _initial_out_of_reach(ctx: PlanningContext, e: EndPose) -> str | None:
+    """Why the arm cannot hold the initial grasp where the first motion starts (the
+    gripper over the workspace centre, the object resting on the table), or None."""
+    assert ctx.reach is not None
+    R = e.R_obj2world
+    z = float(R[2] @ e.grasp.center - np.min(ctx.hull_vertices @ R[2]))
+    pos = np.array([[*ctx.reach.spot, z]])
+    why = ctx.reach.why_not(e.R_grip2world[None], pos)
+    if why is None:
+        return None
+    return (
+        f"the {ctx.reach.arm.name} cannot reach the initial grasp from its base at "
+        f"{np.round(ctx.reach.T_world_base[:3, 3], 3).tolist()} ({why.split(': ', 1)[-1]}); "
+        "move the base (--robot-base)"
+    )
 
 
 def _relative_angle_deg(e: EndPose) -> float:

@@ -8,22 +8,42 @@ its gripper poses, within the joint limits, without a jump between branches and 
 every moving link above the table. A segment the arm cannot follow fails like any other
 one-grasp attempt, with the arm's reason, and the regrasp search tries the next one.
 
+Offline, :meth:`ArmReach.configurations` restricts the regrasp graph to the placements,
+grasps and gripper angles the arm's reach map keeps (:mod:`pivotplan.model.arm_reach`),
+so the search does not try grasps the arm cannot hold at any turn of the placement.
+
+The arm's links are also kept clear of the held object (its simplified hull, less the
+Hausdorff bound, so the test is conservative): a motion whose joint path brings a link
+into the object is refused with ``arm-collision``.
+
 What it does not know yet: the free motion between two segments (the exporter follows
-it, and may still refuse it), and collisions of the arm with the object.
+it, and may still refuse it).
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
+from ..model.arm_reach import cached_reach_map, configuration_heights, reachable_configurations
+
 from ..robots import Arm
 from ..robots import arm as arm_named
-from ..robots.follow import JUMP_RAD, follow_poses, lowest_link
+from ..robots.follow import JUMP_RAD, follow_poses, lowest_link, object_clearance
 from ..robots.ur_ik import ur_follow_many, ur_ik_batch
 
 __all__ = ["ArmReach", "base_pose"]
+
+
+def _transforms(R: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """Poses ``(n, 4, 4)`` of rotations ``(n, 3, 3)`` and positions ``(n, 3)``."""
+    T = np.zeros((len(R), 4, 4))
+    T[:, :3, :3] = R
+    T[:, :3, 3] = pos
+    T[:, 3, 3] = 1.0
+    return T
 
 
 def base_pose(base: tuple[float, ...] | None, default: np.ndarray) -> np.ndarray:
@@ -58,18 +78,52 @@ class ArmReach:
         self.T_base_world = np.linalg.inv(self.T_world_base)
         self.T_gripper_flange = np.linalg.inv(np.asarray(flange_to_gripper, dtype=float))
         self.calls = 0
+        self.object_points: np.ndarray | None = None  # set_object(): the hull the links keep clear of
+        self.object_margin = 0.0
+        self.reach_map = None  # set by configurations()
+        self.spot = np.zeros(2)  # where the map was built: the planner's gripper spot, xy
 
-    def _ur_follows(self, T_bf: np.ndarray) -> bool:
-        """Whether some UR branch follows the poses ``(n, 4, 4)`` with no jump and every moving
-        link above the table (vectorised closed-form IK: about 2 ms for 300 poses)."""
+    def set_object(self, points: np.ndarray, margin: float) -> None:
+        """Keep the links ``margin`` metres clear of the convex hull of ``points (k, 3)``,
+        object frame (the planner gives the simplified hull and its Hausdorff bound)."""
+        self.object_points = np.asarray(points, dtype=float)
+        self.object_margin = float(margin)
+
+    def _object_gap(self, q: np.ndarray, T_world_object: np.ndarray | None) -> tuple[float, int]:
+        """The least gap between the links and the object along ``q (n, j)`` and where."""
+        if self.object_points is None or T_world_object is None:
+            return np.inf, -1
+        gap = object_clearance(self.arm, q, self.T_world_base, T_world_object, self.object_points) - self.object_margin
+        i = int(np.argmin(gap))
+        return float(gap[i]), i
+
+    def _ur_follows(self, T_bf: np.ndarray, T_wo: np.ndarray | None) -> bool:
+        """Whether some UR branch follows the poses ``(n, 4, 4)`` with no jump, every moving
+        link above the table and clear of the object (vectorised closed-form IK: about
+        2 ms for 300 poses)."""
         q0, ok = ur_ik_batch(self.arm, T_bf[:1], q_ref=self.arm.q_home)
         if not ok[0].any():
             return False
         q, reached = ur_follow_many(self.arm, T_bf, q0[0, ok[0]], max_step=JUMP_RAD)
         for i in np.flatnonzero(reached == len(T_bf)):
-            if float(lowest_link(self.arm, q[i], self.T_world_base).min()) >= 0.0:
+            if float(lowest_link(self.arm, q[i], self.T_world_base).min()) >= 0.0 and self._object_gap(q[i], T_wo)[0] >= 0:
                 return True
         return False
+
+    def configurations(
+        self, model, xy: np.ndarray, z_range: tuple[float, float], cache_dir: Path | None
+    ) -> tuple:
+        """The arm's reach map at ``xy`` (the planner's spot) and the model's configurations
+        it keeps: ``(ReachMap, (v, g, a) bool)``. ``z_range``: the workspace's heights."""
+        z = configuration_heights(model.placements, model.grasps)
+        lo = max(float(z_range[0]), float(z.min())) if z.size else float(z_range[0])
+        hi = min(float(z_range[1]), float(z.max())) if z.size else float(z_range[1])
+        m = cached_reach_map(
+            self.arm, self.T_world_base, np.linalg.inv(self.T_gripper_flange), xy, (lo, max(lo, hi)), cache_dir
+        )
+        allowed = reachable_configurations(model.placements, model.grasps, model.collision_free.shape[1], m)
+        self.reach_map, self.spot = m, np.asarray(xy, dtype=float)
+        return m, allowed
 
     def plan_settings(self) -> dict:
         """What a plan file records of the arm (extra ``settings`` fields): name and base."""
@@ -80,20 +134,33 @@ class ArmReach:
             "robot_base": [*(round(float(v), 9) for v in T[:3, 3]), round(yaw, 9)],
         }
 
-    def why_not(self, R_grp: np.ndarray, grp_pos: np.ndarray) -> str | None:
-        """Why the arm cannot follow the gripper poses ``R (n, 3, 3)``, ``pos (n, 3)``; None if it can."""
+    def why_not(
+        self,
+        R_grp: np.ndarray,
+        grp_pos: np.ndarray,
+        R_obj: np.ndarray | None = None,
+        obj_pos: np.ndarray | None = None,
+    ) -> str | None:
+        """Why the arm cannot follow the gripper poses ``R (n, 3, 3)``, ``pos (n, 3)``; None if it can.
+
+        With the object's poses ``R_obj (n, 3, 3)``, ``obj_pos (n, 3)`` (and
+        :meth:`set_object`), the links must also keep clear of the object.
+        """
         self.calls += 1
-        T = np.zeros((len(R_grp), 4, 4))
-        T[:, :3, :3] = R_grp
-        T[:, :3, 3] = grp_pos
-        T[:, 3, 3] = 1.0
-        T_bf = self.T_base_world @ T @ self.T_gripper_flange
-        if self.arm.kinematics == "ur-dh" and self._ur_follows(T_bf):
+        T_bf = self.T_base_world @ _transforms(R_grp, grp_pos) @ self.T_gripper_flange
+        T_wo = None if R_obj is None or obj_pos is None else _transforms(R_obj, obj_pos)
+        if self.arm.kinematics == "ur-dh" and self._ur_follows(T_bf, T_wo):
             return None  # the fast path found a branch; else the general follower says why
         res = follow_poses(self.arm, T_bf, self.T_world_base)
-        if res.ok:
-            return None
-        return (
-            f"the {self.arm.name} cannot follow the grasp's motion: {res.rule} at its waypoint "
-            f"{res.index}: {res.message}"
-        )
+        if not res.ok or res.q is None:
+            return (
+                f"the {self.arm.name} cannot follow the grasp's motion: {res.rule} at its waypoint "
+                f"{res.index}: {res.message}"
+            )
+        gap, i = self._object_gap(res.q, T_wo)
+        if gap < 0:
+            return (
+                f"the {self.arm.name} cannot follow the grasp's motion: arm-collision at its waypoint "
+                f"{i}: a link of the arm comes {-gap * 1000:.1f} mm into the object"
+            )
+        return None

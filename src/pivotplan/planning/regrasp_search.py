@@ -262,7 +262,7 @@ class RegraspSearch:
                 return placed.reason
             assert placed.object_pos is not None and placed.gripper_pos is not None  # no reason: placed
             if ctx.reach is not None:
-                why = ctx.reach.why_not(m.R_grp[idx], placed.gripper_pos)
+                why = ctx.reach.why_not(m.R_grp[idx], placed.gripper_pos, m.R_obj[idx], placed.object_pos)
                 if why:
                     return why
             modes = ("carry",) * len(idx)
@@ -287,7 +287,7 @@ class RegraspSearch:
             return placed.reason
         assert placed.object_pos is not None and placed.gripper_pos is not None  # no reason: placed
         if ctx.reach is not None:
-            why = ctx.reach.why_not(m.R_grp, placed.gripper_pos)
+            why = ctx.reach.why_not(m.R_grp, placed.gripper_pos, m.R_obj, placed.object_pos)
             if why:
                 return why
         return Segment(gf, m.R_obj, m.R_grp, placed.object_pos, placed.gripper_pos, m.modes)

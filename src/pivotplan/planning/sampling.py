@@ -3,8 +3,11 @@
 Initial and final object orientations are uniform on SO(3); at each, a grasp and
 a gripper angle are drawn uniformly among those that are feasible there: clear of
 the object (the collision-free angle table), clear of the table with the object
-resting on it, and within the tilt limit. Problems are not filtered by whether
-they can be solved.
+resting on it, and within the tilt limit. With an arm (``arm=``), also reachable by
+it with the gripper at the planner's spot (the workspace centre): candidates its reach
+map drops are never drawn, and a drawn one that the arm's inverse kinematics refuses
+is set aside and another drawn, so the choice stays uniform among the reachable ones.
+Problems are not filtered by whether they can be solved.
 """
 
 from __future__ import annotations
@@ -55,6 +58,25 @@ def _state(model, R: np.ndarray, g: int, k: int) -> GraspState:
     )
 
 
+def _reachable_choice(model, R: np.ndarray, options: np.ndarray, arm, rng: np.random.Generator):
+    """A uniform draw among ``options (k, 2)`` that ``arm`` (ArmReach, with its reach map
+    and spot) reaches with the object at ``R``; None when it reaches none."""
+    n_a = model.collision_free.shape[1]
+    gs = model.grasps
+    height = -float(np.min(model.hull.vertices @ R[2]))
+    z = np.asarray(gs.center)[options[:, 0]] @ R[2] + height
+    F = np.array([gs.grp2obj_rotations(int(g), np.array([2.0 * np.pi * k / n_a]))[0] for g, k in options])
+    G = R @ F  # (k, 3, 3) gripper to world
+    keep = arm.reach_map.lookup(G[:, 2, :], z)  # row 2 of R_world_gripper: world up in the gripper frame
+    left = list(np.flatnonzero(keep))
+    while left:
+        i = left.pop(int(rng.integers(len(left))))
+        pos = np.array([[arm.spot[0], arm.spot[1], z[i]]])
+        if arm.why_not(G[i : i + 1], pos) is None:
+            return options[i]
+    return None
+
+
 def sample_problems(
     model,
     n: int,
@@ -63,8 +85,15 @@ def sample_problems(
     rng: np.random.Generator,
     prefix: str = "p",
     max_tries: int = 1000,
+    arm=None,
 ) -> list[Problem]:
     """Draw ``n`` problems.
+
+    Parameters
+    ----------
+    arm : ArmReach, optional
+        The arm (with its reach map built: a :class:`PlanningContext`'s ``reach``) that
+        must reach both ends of every problem.
 
     Raises
     ------
@@ -80,14 +109,22 @@ def sample_problems(
             for _ in range(max_tries):
                 R = Rotation.random(random_state=rng).as_matrix()
                 options = feasible_configurations(model, R, tilt)
-                if len(options):
-                    g, k = options[rng.integers(len(options))]
-                    ends.append(_state(model, R, int(g), int(k)))
-                    break
+                if not len(options):
+                    continue
+                if arm is None:
+                    choice = options[rng.integers(len(options))]
+                else:
+                    choice = _reachable_choice(model, R, options, arm, rng)
+                    if choice is None:
+                        continue
+                ends.append(_state(model, R, int(choice[0]), int(choice[1])))
+                break
             else:
+                by = "" if arm is None else f" that the {arm.arm.name} reaches from its base"
                 raise SamplingError(
-                    f"no object orientation out of {max_tries} admits a feasible grasp within a tilt "
+                    f"no object orientation out of {max_tries} admits a feasible grasp{by} within a tilt "
                     f"limit of {tilt_limit_deg:g} degrees; raise the tilt limit"
+                    + ("" if arm is None else " or move the base (--robot-base)")
                 )
         pid = f"{prefix}{i:04d}"
         problems.append(

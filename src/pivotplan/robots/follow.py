@@ -5,10 +5,15 @@ motion executable at all) ask the same question of a path of flange poses: is th
 continuous joint path through all of them? :func:`follow_poses` answers it:
 
 1. every IK solution at the first pose is a candidate start (the 8 branches of a UR
-   arm; for a 7-axis arm, solutions from the home pose and a few seeded restarts);
+   arm; for a 7-axis arm, solutions from the home pose, from the home pose with the
+   last joint at five points of its range, and a few seeded restarts: the last joint
+   turns the hand about its axis, and where it starts decides how far a plan can turn
+   the gripper before that joint meets its limit);
 2. each candidate is followed, each pose's solution the one nearest the one before
-   (least travel time); a pose between two far-apart ones (``fine`` steps) is followed
-   through intermediate poses of at most :data:`STEP_DEG` and :data:`STEP_M`;
+   (least travel time; a 7-axis arm's candidates in lockstep, by the batched solver
+   seeded with each one's previous joints); a pose between two far-apart ones
+   (``fine`` steps) is followed through intermediate poses of at most
+   :data:`STEP_DEG` and :data:`STEP_M`;
 3. a candidate fails at the first pose the arm cannot reach (``unreachable``), reaches
    only outside its joint range (``joint-limit``), reaches with a joint jumping more than
    :data:`JUMP_RAD` (``branch-jump``: near a singularity the nearest solution is on
@@ -24,8 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry.distance import segments_to_convex_hull_distance
 from ..geometry.rotations import matrix_from_quaternion, quaternion_from_matrix, quaternion_slerp
 from .arms import Arm
+from .batch_ik import numeric_ik_batch
 from .ik import ik_solutions, solve_ik
 from .kinematics import capsule_segments
 
@@ -38,6 +45,7 @@ __all__ = [
     "interpolate_pose",
     "interpolate_poses",
     "lowest_link",
+    "object_clearance",
 ]
 
 #: Largest joint change between two consecutive poses of one branch (poses at most 2
@@ -104,10 +112,15 @@ def follow_poses(
     """
     T_bf = np.asarray(T_base_flange, dtype=float)
     fine = np.zeros(len(T_bf), dtype=bool) if fine is None else np.asarray(fine, dtype=bool)
+    numeric = arm.kinematics != "ur-dh"
     if starts is None:
         starts = ik_solutions(arm, T_bf[0], arm.q_home)
+        if numeric:
+            starts = _with_wrist_starts(arm, T_bf[0], starts)
     if not len(starts):
         return FollowResult(None, 0, "unreachable", "the arm cannot reach the first pose")
+    if numeric:
+        return _follow_lockstep(arm, T_bf, T_world_base, np.asarray(starts, dtype=float), fine, table_clearance)
     best: np.ndarray | None = None
     best_cost = math.inf
     furthest = FollowResult(None, -1, "unreachable", "no IK solution at the first pose")
@@ -151,6 +164,116 @@ def _follow(arm, T_bf, T_wb, q0, fine, clearance) -> FollowResult:
             )
         qs[k] = q
     return FollowResult(qs)
+
+
+def _with_wrist_starts(arm: Arm, T0: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """``starts (k, n)`` and the solutions at ``T0`` from the home pose with the last joint
+    at 10, 30, 50, 70 and 90 % of its range (distinct ones only)."""
+    seeds = np.repeat(arm.q_home[None], 5, axis=0)
+    seeds[:, -1] = arm.q_min[-1] + np.array([0.1, 0.3, 0.5, 0.7, 0.9]) * (arm.q_max[-1] - arm.q_min[-1])
+    res = numeric_ik_batch(arm, np.repeat(T0[None], 5, axis=0), seeds, position_tol=1e-6, rotation_tol=1e-5)
+    out = list(np.reshape(starts, (-1, arm.n_joints)))
+    for q in res.q[res.ok]:
+        if all(np.max(np.abs(q - o)) > 1e-3 for o in out):
+            out.append(q)
+    return np.array(out).reshape(-1, arm.n_joints)
+
+
+def _follow_lockstep(arm, T_bf, T_wb, starts, fine, clearance) -> FollowResult:
+    """:func:`_follow` of every start at once (numerical arms): each pose one batched solve
+    seeded by each live candidate's joints at the pose before."""
+    k, n = len(starts), arm.n_joints
+    qs = np.empty((k, len(T_bf), n))
+    q = starts.copy()
+    alive = np.ones(k, dtype=bool)
+    last: tuple[int, str, str] = (0, "unreachable", "")
+    for i in range(len(T_bf)):
+        steps = _steps(T_bf[i - 1], T_bf[i]) if i and fine[i] else 1
+        targets = [T_bf[i]] if i == 0 else [
+            T_bf[i] if j == steps else interpolate_pose(T_bf[i - 1], T_bf[i], j / steps) for j in range(1, steps + 1)
+        ]
+        for T in targets:
+            live = np.flatnonzero(alive)
+            res = numeric_ik_batch(
+                arm, np.repeat(T[None], len(live), axis=0), q[live], position_tol=1e-6, rotation_tol=1e-5
+            )
+            jump = np.abs(res.q - q[live]).max(axis=1)
+            good = res.ok & (jump <= JUMP_RAD)
+            if not good.any():
+                return _why_stopped(arm, T, q[live[0]], i, res.ok, jump, live)
+            alive[live[~good]] = False
+            q[live[good]] = res.q[good]
+        live = np.flatnonzero(alive)
+        low = lowest_link(arm, q[live], T_wb)
+        if np.all(low < clearance):
+            return FollowResult(
+                None, i, "arm-collision", f"a link of the arm reaches {-float(low.max()) * 1000:.1f} mm below the table"
+            )
+        alive[live[low < clearance]] = False
+        qs[alive, i] = q[alive]
+    live = np.flatnonzero(alive)
+    cost = np.abs(np.diff(qs[live], axis=1)).sum(axis=(1, 2))
+    return FollowResult(qs[live[int(np.argmin(cost))]])
+
+
+def _why_stopped(arm, T, q_prev, i, converged, jump, live) -> FollowResult:
+    """The reason the last candidates stop at pose ``i``: the general solver's answer from
+    the pose before (unreachable, joint-limit), or the jump of the nearest solution."""
+    res = solve_ik(arm, T, q_prev)
+    if not res.ok or res.q is None:
+        return FollowResult(None, i, res.reason or "unreachable", res.message)
+    j_all = np.abs(res.q - q_prev)
+    j = int(np.argmax(j_all))
+    if j_all[j] <= JUMP_RAD:  # the restarts found a near solution the tracking missed
+        return FollowResult(None, i, "branch-jump", "the joints cannot follow this pose continuously")
+    return FollowResult(
+        None,
+        i,
+        "branch-jump",
+        f"joint {arm.joint_names[j]} would jump {j_all[j]:.2f} rad on the way from the pose "
+        "before (the arm passes a singularity or a joint limit: its IK branch changes)",
+    )
+
+
+def object_clearance(
+    arm: Arm,
+    q: np.ndarray,
+    T_world_base: np.ndarray,
+    T_world_object: np.ndarray,
+    hull_points: np.ndarray,
+    *,
+    cutoff: float = 0.05,
+) -> np.ndarray:
+    """Gap between the arm's moving links and the object, per configuration, metres.
+
+    Parameters
+    ----------
+    arm : Arm
+    q : (s, j) float
+    T_world_base : (4, 4) float
+    T_world_object : (s, 4, 4) or (4, 4) float
+        The object's pose at each configuration.
+    hull_points : (k, 3) float
+        Points whose convex hull holds the object, object frame.
+    cutoff : float
+        Gaps beyond this are reported as some value at least this (cheaper), metres.
+
+    Returns
+    -------
+    (s,) float
+        The least gap over the capsules of the moving links (negative: they overlap).
+    """
+    q = np.asarray(q, dtype=float).reshape(-1, arm.n_joints)
+    p0, p1 = capsule_segments(arm, q)  # (s, m, 3), base frame
+    moving = arm.capsules.frame > 0
+    p0, p1, r = p0[:, moving], p1[:, moving], arm.capsules.radius[moving]
+    T_ow = np.linalg.inv(np.broadcast_to(np.asarray(T_world_object, dtype=float), (len(q), 4, 4)))
+    T_ob = T_ow @ T_world_base  # (s, 4, 4): base frame into the object frame
+    R, t = T_ob[:, None, :3, :3], T_ob[:, None, :3, 3]
+    a = np.einsum("smij,smj->smi", np.broadcast_to(R, (*p0.shape, 3)), p0) + t
+    b = np.einsum("smij,smj->smi", np.broadcast_to(R, (*p1.shape, 3)), p1) + t
+    d = segments_to_convex_hull_distance(a.reshape(-1, 3), b.reshape(-1, 3), hull_points, cutoff=cutoff + r.max())
+    return (d.reshape(p0.shape[:2]) - r).min(axis=1)
 
 
 def lowest_link(arm: Arm, q: np.ndarray, T_world_base: np.ndarray) -> np.ndarray:
