@@ -16,6 +16,11 @@ Then every trajectory that fails the checker, with its rules.
 
     python benchmarks/arm_execution.py [--n 10] [--tilts 40,60] [--arms ur5e,panda]
         [--objects 038_padlock,...] [--grippers robotiq-2f85,default] [--seed 0] [--workers 1]
+        [--arm-aware] [--replay N]
+
+With ``--replay N`` the first N checked trajectories per arm and object/gripper pair are
+also replayed in MuJoCo with the arm (``simulate_trajectory``), and the table says how
+many succeed. Exports pass the object's mesh, so the links are checked against it.
 """
 
 from __future__ import annotations
@@ -51,7 +56,7 @@ def run_job(job: tuple) -> list[dict]:
     from pivotplan.planning.planner import PlannerSettings, PlanningContext
     from pivotplan.robots import arm as arm_named
 
-    name, gripper_name, n, tilts, seed, arm_names, arm_aware = job
+    name, gripper_name, n, tilts, seed, arm_names, arm_aware, replay = job
     gripper = Gripper.preset(gripper_name)
     T_flange_gripper = gripper.flange_to_gripper()
     arms = [arm_named(a) for a in arm_names]
@@ -71,13 +76,13 @@ def run_job(job: tuple) -> list[dict]:
     rows = []
     for ctx, ctx_arms in contexts:
         rows += _plan_and_export(
-            model, name, gripper_name, n, tilts, seed, ctx, ctx_arms, size, T_flange_gripper
+            model, name, gripper_name, n, tilts, seed, ctx, ctx_arms, size, T_flange_gripper, replay
         )
     return rows
 
 
 def _plan_and_export(
-    model, name, gripper_name, n, tilts, seed, ctx, arms, size, T_flange_gripper
+    model, name, gripper_name, n, tilts, seed, ctx, arms, size, T_flange_gripper, replay
 ) -> list[dict]:
     from pivotplan.execute.export import ExportError, export_trajectory
     from pivotplan.geometry.rotations import transform_from_pose
@@ -86,6 +91,7 @@ def _plan_and_export(
     from pivotplan.robots.ur_ik import ur_follow_many, ur_ik_batch
 
     rows = []
+    replayed: dict = {}
     for tilt in tilts:
         for prob in _problems(model, name, tilt, n, seed):
             t_plan = time.perf_counter()
@@ -107,7 +113,9 @@ def _plan_and_export(
                 }
                 t0 = time.perf_counter()
                 try:
-                    traj = export_trajectory(p, a, T_flange_gripper, object_size=size)
+                    traj = export_trajectory(
+                        p, a, T_flange_gripper, object_size=size, object_points=model.mesh.vertices
+                    )
                 except ExportError as exc:
                     row.update(export_s=time.perf_counter() - t0, refused=exc.rule, message=str(exc))
                 else:
@@ -116,6 +124,13 @@ def _plan_and_export(
                     row["check"] = report.ok
                     row["rules"] = ";".join(sorted({v.rule for v in report.violations}))
                     row["violations"] = [v.message for v in report.violations[:3]]
+                    if replay and report.ok and replayed.get(a.name, 0) < replay:
+                        from pivotplan.judges.replay.arm_engine import simulate_trajectory
+
+                        replayed[a.name] = replayed.get(a.name, 0) + 1
+                        t0 = time.perf_counter()
+                        sim = simulate_trajectory(p, traj, model.mesh.vertices, model.mesh.faces)
+                        row.update(replay_s=time.perf_counter() - t0, replay_ok=bool(sim.success))
                 if a.kinematics == "ur-dh":
                     T_base_flange = (
                         np.linalg.inv(a.T_world_base) @ T_world_gripper @ np.linalg.inv(T_flange_gripper)
@@ -148,11 +163,17 @@ def main() -> None:
         action="store_true",
         help="each arm plans for itself (PlannerSettings(robot=...)) instead of exporting plain plans",
     )
+    parser.add_argument(
+        "--replay",
+        type=int,
+        default=0,
+        help="replay the first N checked trajectories per arm and object/gripper pair in MuJoCo with the arm",
+    )
     args = parser.parse_args()
     tilts = [float(t) for t in args.tilts.split(",")]
     arms = args.arms.split(",")
     jobs = [
-        (name, g, args.n, tilts, args.seed, arms, args.arm_aware)
+        (name, g, args.n, tilts, args.seed, arms, args.arm_aware, args.replay)
         for name in args.objects.split(",")
         for g in args.grippers.split(",")
     ]
@@ -179,9 +200,9 @@ def main() -> None:
     print(
         "| arm | gripper | tilt | solved | exported | pass check | unreachable | joint-limit | branch-jump "
         "| arm-collision | export s median / p95 | samples median | UR follow 8 branches ms median / p95 "
-        "| a branch through all waypoints | planning ms median |"
+        "| a branch through all waypoints | planning ms median | replay with the arm |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     grippers = args.grippers.split(",")
     groups = [(a, g, t) for a in arms for g in grippers for t in tilts] + [(a, "all", None) for a in arms]
     for a, g, t in groups:
@@ -199,7 +220,10 @@ def main() -> None:
             f"{sum(r['check'] for r in done)}/{len(done)} | " + " | ".join(str(k) for k in refused) + " | "
             f"{_pct(times, 50):.2f} / {_pct(times, 95):.2f} | "
             f"{_pct([r['samples'] for r in done], 50):.0f} | {follow_cell} | {followed} | "
-            f"{_pct([r['plan_ms'] for r in sel], 50):.1f} |"
+            f"{_pct([r['plan_ms'] for r in sel], 50):.1f} | "
+            + (f"{sum(r['replay_ok'] for r in sel if 'replay_ok' in r)}/{sum('replay_ok' in r for r in sel)}"
+               if any("replay_ok" in r for r in sel) else "-")
+            + " |"
         )
     bad = [r for r in rows if r.get("check") is False]
     print()
@@ -208,6 +232,9 @@ def main() -> None:
         print(
             f"  {r['arm']} {r['gripper']} {r['problem']}: {r['rules']}: {' | '.join(r['violations'])[:160]}"
         )
+    for r in rows:
+        if r.get("replay_ok") is False:
+            print(f"  replay failed: {r['arm']} {r['gripper']} {r['problem']}")
     other = [r for r in rows if r.get("refused") not in (None, *RULES)]
     for r in other:
         print(f"  {r['arm']} {r['gripper']} {r['problem']}: refused by another rule: {r['message'][:160]}")

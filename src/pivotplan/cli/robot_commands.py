@@ -94,6 +94,7 @@ def plan_trajectory(
             settings=settings,
             plan_file=plan_file or plan_path.name,
             plan_sha256=hashlib.sha256(plan_path.read_bytes()).hexdigest(),
+            object_points=V,
         )
     except ExportError as exc:
         return f"the {arm.name} cannot follow the plan: {exc}"

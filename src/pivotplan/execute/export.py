@@ -12,14 +12,22 @@ kinematics and samples them at a fixed rate:
    (``branch-jump``: near a singularity the nearest solution is on another branch), or
    reaches with a link below the table (``arm-collision``). Of the candidates that
    reach the last waypoint, the one with the least joint motion is kept; when none
-   does, the refusal names the failure that got furthest.
+   does, the refusal names the failure that got furthest. When one branch cannot
+   follow the whole plan, the middle leg of a free motion (open hand, from where it
+   left one grasp to where it waits for the next) may change branch: the arm makes
+   that leg as a straight move in joint space, checked for the hand and the links
+   against the table and the object (:func:`~pivotplan.robots.follow.follow_poses`,
+   step 5).
 2. **Timing.** Each motion between waypoints takes the time of the quasi-static speeds
    that the physics replay uses (:mod:`.timing`), or longer when a joint would exceed
    ``joint_speed_fraction`` of its speed limit; it is rounded up to whole samples, so
    that every waypoint falls on exactly one sample. The gripper pose is interpolated
    between waypoints (linearly, and by slerp), and each sample solved by IK from the one
    before.
-3. **Commands.** The fingers pinch (``pivot``) on pivot motions, grip (``firm``) on
+3. **The object.** Given the object's shape (``object_points``), every waypoint's links,
+   and every sample of a free motion, keep clear of the object where it is then
+   (``arm-collision`` otherwise).
+4. **Commands.** The fingers pinch (``pivot``) on pivot motions, grip (``firm``) on
    roll and carry, and are ``open`` on free motions (a grasp closes at the first
    waypoint of its run and opens after its last). Where the plan rolls, the arm is
    compliant in world z, pressing down with ``press_force`` newtons (``compliant_z``),
@@ -34,6 +42,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from ..errors import PivotplanError
 from ..geometry.rotations import (
@@ -43,7 +52,8 @@ from ..geometry.rotations import (
 from ..plans.planfile import Plan
 from ..plans.trajectory import RobotInfo, Trajectory
 from ..robots import Arm, fk, solve_ik
-from ..robots.follow import JUMP_RAD, follow_poses, interpolate_poses, lowest_link
+from ..geometry.distance import segments_to_convex_hull_distance
+from ..robots.follow import JUMP_RAD, follow_poses, interpolate_poses, lowest_link, object_clearance
 from ..robots.ur_ik import ur_follow
 from .timing import MotionSpeeds, segment_duration
 
@@ -107,6 +117,7 @@ def export_trajectory(
     settings: ExportSettings | None = None,
     plan_file: str = "plan.json",
     plan_sha256: str = "",
+    object_points: np.ndarray | None = None,
 ) -> Trajectory:
     """The trajectory of ``arm`` executing ``plan``.
 
@@ -124,6 +135,9 @@ def export_trajectory(
     settings : ExportSettings, optional
     plan_file, plan_sha256 : str
         What the trajectory file records of the plan.
+    object_points : (k, 3) float, optional
+        Points whose convex hull holds the object (its mesh vertices), object frame: the
+        links and the hand's joint-space moves keep clear of it. None: not checked.
 
     Returns
     -------
@@ -144,24 +158,109 @@ def export_trajectory(
     T_wg = np.array([transform_from_pose(w.gripper_pos, w.gripper_quat_wxyz) for w in plan.waypoints])
     T_bf = to_flange @ T_wg @ from_gripper  # (n, 4, 4) flange targets in the base frame
     held = plan.arrives_held()
-    follow = follow_poses(arm, T_bf, T_wb, fine=~np.array(held), table_clearance=s.table_clearance)
+    modes = [w.mode for w in plan.waypoints]
+    transit = np.array([k > 0 and modes[k - 1] == "free" and modes[k] == "free" for k in range(len(modes))])
+    follow = follow_poses(
+        arm, T_bf, T_wb, fine=~np.array(held), table_clearance=s.table_clearance, transit=transit
+    )
     if not follow.ok:
         raise ExportError(max(follow.index, 0), follow.rule, follow.message)
     assert follow.q is not None
-    q_wp = follow.q
+    if object_points is not None:  # the hull's vertices are all the tests need
+        pts = np.asarray(object_points, dtype=float)
+        object_points = pts[ConvexHull(pts).vertices]
+    scene = _Scene(arm, T_wb, T_fg, plan, object_points, s)
     return _sample(
-        plan, arm, T_wb, T_fg, to_flange, from_gripper, T_wg, q_wp, object_size, s, plan_file, plan_sha256
+        plan, scene, to_flange, from_gripper, T_wg, follow.q, set(follow.branch_changes), object_size,
+        plan_file, plan_sha256,
     )
 
 
-def _sample(plan, arm, T_wb, T_fg, to_flange, from_gripper, T_wg, q_wp, size, s, plan_file, plan_sha256):
+@dataclass(frozen=True)
+class _Scene:
+    """What the samples are checked against: the arm, its base and hand, the object."""
+
+    arm: Arm
+    T_wb: np.ndarray
+    T_fg: np.ndarray
+    plan: Plan
+    object_points: np.ndarray | None
+    s: ExportSettings
+    queued: list = field(default_factory=list)
+
+    def object_pose(self, k: int) -> np.ndarray:
+        w = self.plan.waypoints[k]
+        return transform_from_pose(w.object_pos, w.object_quat_wxyz)
+
+    def require_links_clear(self, q: np.ndarray, k: int) -> None:
+        """Queue ``q (m, j)`` to be checked against the object in its pose at waypoint ``k``
+        (:meth:`check_links`: one batched test for the whole trajectory)."""
+        if self.object_points is not None and len(q):
+            self.queued.append((np.asarray(q, dtype=float), k))
+
+    def check_links(self) -> None:
+        """``arm-collision`` at the first queued waypoint whose links meet the object."""
+        if self.object_points is None or not self.queued:
+            return
+        q = np.vstack([qs for qs, _ in self.queued])
+        ks = np.concatenate([np.full(len(qs), k) for qs, k in self.queued])
+        poses = np.array([self.object_pose(int(k)) for k in ks])
+        gap = object_clearance(self.arm, q, self.T_wb, poses, self.object_points)
+        bad = np.flatnonzero(gap < 0)
+        if len(bad):
+            i = int(bad[np.argmin(ks[bad])])
+            raise ExportError(
+                int(ks[i]), "arm-collision", f"a link of the arm comes {-float(gap[i]) * 1000:.1f} mm into the object"
+            )
+
+    def require_hand_clear(self, q: np.ndarray, corners: np.ndarray | None, k: int) -> None:
+        """``arm-collision`` at waypoint ``k`` when the open hand (its boxes' ``corners``,
+        gripper frame, 8 per box) along ``q (m, j)`` reaches below the table or into the
+        object at its pose at ``k``."""
+        if corners is None or not len(q):
+            return
+        T = self.T_wb @ fk(self.arm, q) @ self.T_fg  # (m, 4, 4) gripper poses
+        world = np.einsum("mij,cj->mci", T[:, :3, :3], corners) + T[:, None, :3, 3]
+        if float(world[..., 2].min()) < 0:
+            raise ExportError(k, "arm-collision", "the open hand reaches below the table on a joint-space move")
+        if self.object_points is None:
+            return
+        T_ow = np.linalg.inv(self.object_pose(k))
+        local = world @ T_ow[:3, :3].T + T_ow[:3, 3]  # (m, 8 b, 3) object frame
+        boxes = local.reshape(len(q), -1, 8, 3)
+        a, b = boxes[:, :, _EDGES[:, 0]], boxes[:, :, _EDGES[:, 1]]
+        d = segments_to_convex_hull_distance(a.reshape(-1, 3), b.reshape(-1, 3), self.object_points, cutoff=0.0)
+        if float(d.min()) <= 0:
+            raise ExportError(k, "arm-collision", "the open hand would pass through the object on a joint-space move")
+
+
+#: The 12 edges of a box by its corners (``itertools.product((-1, 1), repeat=3)`` order).
+_EDGES = np.array([(i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).count("1") == 1])
+
+
+def _joint_move(scene: _Scene, q_a: np.ndarray, q_b: np.ndarray, corners, k: int) -> np.ndarray:
+    """Samples of a straight joint-space move from ``q_a`` to ``q_b`` (excluding ``q_a``),
+    within the joint speeds, the hand and the links checked, ``(m, j)``."""
+    arm, s = scene.arm, scene.s
+    limit = s.joint_speed_fraction * arm.qd_max / s.rate_hz
+    m = max(1, math.ceil(float(np.max(np.abs(q_b - q_a) / limit)) - 1e-9))
+    u = np.arange(1, m + 1) / m
+    qs = q_a + u[:, None] * (q_b - q_a)
+    scene.require_hand_clear(qs, corners, k)
+    scene.require_links_clear(qs, k)
+    return qs
+
+
+def _sample(plan, scene, to_flange, from_gripper, T_wg, q_wp, changes, size, plan_file, plan_sha256):
     """Samples at ``s.rate_hz`` through every waypoint, with pauses where the command changes."""
+    arm, T_wb, T_fg, s = scene.arm, scene.T_wb, scene.T_fg, scene.s
     wps = plan.waypoints
     dt = 1.0 / s.rate_hz
     held_in = plan.arrives_held()
     motion_cmd = [_COMMAND[w.mode] if held_in[k] else "open" for k, w in enumerate(wps)]
     motion_roll = [bool(held_in[k] and w.mode == "roll") for k, w in enumerate(wps)]
     rows: list[tuple] = []  # (q, gripper command, compliant, waypoint or -1)
+    scene.require_links_clear(q_wp[:1], 0)
     rows.append((q_wp[0], _COMMAND[wps[0].mode], wps[0].mode == "roll", 0))
     pause = max(0, math.ceil(s.pause_s * s.rate_hz - 1e-9))
     q_prev = q_wp[0]
@@ -178,9 +277,15 @@ def _sample(plan, arm, T_wb, T_fg, to_flange, from_gripper, T_wg, q_wp, size, s,
         if not held_in[k]:  # a free motion: the open gripper, as wide as the grasp it left or goes to
             gid = released or wps[k].grasp
             corners = _box_corners(plan.grasps[gid]) if gid is not None else None
-        qs = _segment(
-            arm, to_flange, from_gripper, T_wg[k - 1], T_wg[k], q_prev, q_wp[k], wps, k, size, s, corners
-        )
+        if k in changes:  # onto another branch: a joint-space move of the open hand
+            qs = _joint_move(scene, q_prev, q_wp[k], corners, k)
+        else:
+            qs = _segment(
+                arm, to_flange, from_gripper, T_wg[k - 1], T_wg[k], q_prev, q_wp[k], wps, k, size, s, corners
+            )
+            # Held: the links at the waypoint, where the object's pose is known; free: on
+            # the way too (the object rests).
+            scene.require_links_clear(qs if not held_in[k] else qs[-1:], k)
         rows += [(q, nxt[0], nxt[1], -1) for q in qs[:-1]]
         q_prev = qs[-1]
         rows.append((q_prev, _COMMAND[wps[k].mode], wps[k].mode == "roll", k))
@@ -188,6 +293,7 @@ def _sample(plan, arm, T_wb, T_fg, to_flange, from_gripper, T_wg, q_wp, size, s,
     rows += [(q_prev, last[0], last[1], -1)] * pause
     q = np.array([r[0] for r in rows])
     _require_above_table(arm, q, T_wb, np.array([r[3] for r in rows]), s)
+    scene.check_links()
     T = T_wb @ fk(arm, q) @ T_fg
     compliant = np.array([r[2] for r in rows], dtype=bool)
     return Trajectory(

@@ -157,19 +157,38 @@ def segments_to_convex_hull_distance(
     if not len(near):
         return out
 
-    def f(t: np.ndarray) -> np.ndarray:
-        x = p0[near] + t[:, None] * d[near]
+    # First the facet planes' bound, max_f (n_f . x + d_f) <= distance (convex along the
+    # segment too): where its minimum already exceeds the cutoff, that is the answer.
+    plane = _golden_min(lambda idx, x: (x @ eq[:, :3].T + eq[:, 3]).max(axis=1), p0[near], d[near], iterations)
+    out[near] = np.maximum(out[near], plane)
+    near = near[plane < cutoff]
+    if not len(near):
+        return out
+
+    def exact(idx: np.ndarray, x: np.ndarray) -> np.ndarray:
         val = np.zeros(len(x))
         outside = (x @ eq[:, :3].T + eq[:, 3]).max(axis=1) > 0
         if outside.any():
             val[outside] = point_triangle_distance(x[outside], tris).min(axis=1)
         return val
 
+    out[near] = _golden_min(exact, p0[near], d[near], iterations)
+    return out
+
+
+def _golden_min(f, p0: np.ndarray, d: np.ndarray, iterations: int) -> np.ndarray:
+    """Minimum over ``t`` in [0, 1] of a convex ``f(idx, p0 + t d)`` per segment, ``(n,)``."""
+    n = len(p0)
+    every = np.arange(n)
+
+    def at(t: np.ndarray) -> np.ndarray:
+        return f(every, p0 + t[:, None] * d)
+
     g = (np.sqrt(5.0) - 1.0) / 2.0
-    a, b = np.zeros(len(near)), np.ones(len(near))
+    a, b = np.zeros(n), np.ones(n)
     c, e = b - g * (b - a), a + g * (b - a)
-    fc, fe = f(c), f(e)
-    best = np.minimum(f(a), f(b))
+    fc, fe = at(c), at(e)
+    best = np.minimum(at(a), at(b))
     for _ in range(iterations):
         left = fc < fe
         b = np.where(left, e, b)
@@ -177,9 +196,7 @@ def segments_to_convex_hull_distance(
         best = np.minimum(best, np.minimum(fc, fe))
         c_new, e_new = b - g * (b - a), a + g * (b - a)
         # One new evaluation per step: the kept interior point is reused.
-        x_new = np.where(left, c_new, e_new)
-        f_new = f(x_new)
+        f_new = at(np.where(left, c_new, e_new))
         fe, fc = np.where(left, fc, f_new), np.where(left, f_new, fe)
         c, e = np.where(left, c_new, e), np.where(left, c, e_new)
-    out[near] = np.minimum(best, np.minimum(fc, fe))
-    return out
+    return np.minimum(best, np.minimum(fc, fe))

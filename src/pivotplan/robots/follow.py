@@ -19,7 +19,12 @@ continuous joint path through all of them? :func:`follow_poses` answers it:
    :data:`JUMP_RAD` (``branch-jump``: near a singularity the nearest solution is on
    another branch), or reaches with a moving link below the table (``arm-collision``);
 4. of the candidates that reach the last pose, the one with the least joint motion is
-   kept; when none does, the failure that got furthest is reported.
+   kept; when none does, the failure that got furthest is reported;
+5. when no candidate follows the whole path and some poses are marked ``transit`` (the
+   middle of a free motion: the hand is open and away from the object, so the arm may
+   reach the next pose by a joint-space move on any branch), the path is split there
+   into chains, each followed from every IK solution at its first pose, the one nearest
+   the previous chain's end first. The result names the poses where the branch changes.
 """
 
 from __future__ import annotations
@@ -69,12 +74,15 @@ class FollowResult:
     rule : str
         ``""``, ``"unreachable"``, ``"joint-limit"``, ``"branch-jump"`` or ``"arm-collision"``.
     message : str
+    branch_changes : tuple of int
+        Transit poses reached by a joint-space move onto another IK branch (step 5).
     """
 
     q: np.ndarray | None
     index: int = -1
     rule: str = ""
     message: str = ""
+    branch_changes: tuple[int, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -89,8 +97,9 @@ def follow_poses(
     fine: np.ndarray | None = None,
     table_clearance: float = 0.0,
     starts: np.ndarray | None = None,
+    transit: np.ndarray | None = None,
 ) -> FollowResult:
-    """Follow flange poses with one IK branch.
+    """Follow flange poses with one IK branch (or one per chain between transit poses).
 
     Parameters
     ----------
@@ -105,6 +114,9 @@ def follow_poses(
         How far every moving link stays above the table, metres.
     starts : (k, j) float, optional
         Candidate joint positions at the first pose (default: every IK solution there).
+    transit : (n,) bool, optional
+        Poses the arm may reach by a joint-space move from the pose before, on another
+        branch (tried only when one branch cannot follow the whole path).
 
     Returns
     -------
@@ -112,6 +124,43 @@ def follow_poses(
     """
     T_bf = np.asarray(T_base_flange, dtype=float)
     fine = np.zeros(len(T_bf), dtype=bool) if fine is None else np.asarray(fine, dtype=bool)
+    whole = _follow_one(arm, T_bf, T_world_base, fine, table_clearance, starts)
+    cuts = [] if transit is None else [int(i) for i in np.flatnonzero(np.asarray(transit, dtype=bool)) if i > 0]
+    if whole.ok or not cuts or whole.index < cuts[0]:
+        return whole
+    return _follow_chains(arm, T_bf, T_world_base, fine, table_clearance, starts, cuts)
+
+
+def _follow_chains(arm, T_bf, T_wb, fine, clearance, starts, cuts) -> FollowResult:
+    """Step 5: chains split at the transit poses ``cuts``, each from every IK solution at
+    its first pose, nearest the previous chain's end first."""
+    bounds = [0, *cuts, len(T_bf)]
+    parts, changes = [], []
+    q_end: np.ndarray | None = None
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        first = starts if a == 0 else None
+        if q_end is not None:
+            cont = _follow_one(arm, T_bf[a - 1 : b], T_wb, fine[a - 1 : b], clearance, q_end[None])
+            if cont.ok and cont.q is not None:  # the Cartesian move on the same branch goes
+                parts.append(cont.q[1:])
+                q_end = cont.q[-1]
+                continue
+            cands = ik_solutions(arm, T_bf[a], q_end)
+            if arm.kinematics != "ur-dh":
+                cands = _with_wrist_starts(arm, T_bf[a], cands)
+            first = cands
+        res = _follow_one(arm, T_bf[a:b], T_wb, fine[a:b], clearance, first)
+        if not res.ok or res.q is None:
+            return FollowResult(None, a + max(res.index, 0), res.rule, res.message)
+        if a:
+            changes.append(a)
+        parts.append(res.q)
+        q_end = res.q[-1]
+    return FollowResult(np.vstack(parts), branch_changes=tuple(changes))
+
+
+def _follow_one(arm, T_bf, T_world_base, fine, table_clearance, starts) -> FollowResult:
+    """Steps 1-4 for one chain of poses."""
     numeric = arm.kinematics != "ur-dh"
     if starts is None:
         starts = ik_solutions(arm, T_bf[0], arm.q_home)
@@ -242,7 +291,7 @@ def object_clearance(
     T_world_object: np.ndarray,
     hull_points: np.ndarray,
     *,
-    cutoff: float = 0.05,
+    cutoff: float = 0.01,
 ) -> np.ndarray:
     """Gap between the arm's moving links and the object, per configuration, metres.
 
