@@ -221,8 +221,11 @@ def main() -> None:
             f"{_pct(times, 50):.2f} / {_pct(times, 95):.2f} | "
             f"{_pct([r['samples'] for r in done], 50):.0f} | {follow_cell} | {followed} | "
             f"{_pct([r['plan_ms'] for r in sel], 50):.1f} | "
-            + (f"{sum(r['replay_ok'] for r in sel if 'replay_ok' in r)}/{sum('replay_ok' in r for r in sel)}"
-               if any("replay_ok" in r for r in sel) else "-")
+            + (
+                f"{sum(r['replay_ok'] for r in sel if 'replay_ok' in r)}/{sum('replay_ok' in r for r in sel)}"
+                if any("replay_ok" in r for r in sel)
+                else "-"
+            )
             + " |"
         )
     bad = [r for r in rows if r.get("check") is False]

@@ -72,7 +72,12 @@ def test_segment_to_cube_distances_worked_by_hand():
 def test_segment_distance_matches_dense_sampling_and_cutoff_bounds_from_below(rng):
     p0, p1 = rng.normal(size=(120, 3)) * 3, rng.normal(size=(120, 3)) * 3
     t = np.linspace(0.0, 1.0, 1501)
-    brute = np.array([points_to_convex_hull_distance(a + t[:, None] * (b - a), CUBE).min() for a, b in zip(p0, p1)])
+    brute = np.array(
+        [
+            points_to_convex_hull_distance(a + t[:, None] * (b - a), CUBE).min()
+            for a, b in zip(p0, p1, strict=True)
+        ]
+    )
     d = segments_to_convex_hull_distance(p0, p1, CUBE)
     assert np.abs(d - brute).max() < 1e-3  # the sampling's own resolution
     cut = segments_to_convex_hull_distance(p0, p1, CUBE, cutoff=0.5)
@@ -90,7 +95,7 @@ def test_a_link_through_the_object_is_a_negative_gap_and_far_away_positive():
     T_obj[:3, 3] = mid  # a 4 cm cube around the middle of a link
     gap = object_clearance(a, q, a.T_world_base, T_obj, 0.02 * CUBE)
     assert gap[0] < -0.02
-    T_obj[:3, 3] = mid + [0.0, 0.0, 2.0]  # 2 m above it
+    T_obj[:3, 3] = mid + np.array([0.0, 0.0, 2.0])  # 2 m above it
     assert object_clearance(a, q, a.T_world_base, T_obj, 0.02 * CUBE)[0] > 0.0
 
 

@@ -42,7 +42,9 @@ def cmd_problems(args) -> int:
     if args.robot is not None:
         from ..planning.planner import PlannerSettings, PlanningContext
 
-        arm = PlanningContext(report.model, PlannerSettings(robot=args.robot, robot_base=args.robot_base)).reach
+        arm = PlanningContext(
+            report.model, PlannerSettings(robot=args.robot, robot_base=args.robot_base)
+        ).reach
     try:
         problems = sample_problems(
             report.model,
@@ -224,7 +226,9 @@ def add_problems(sub) -> None:
     p.add_argument("--tilt-limit-deg", type=tilt_deg, default=40.0, help="tilt limit (default 40)")
     p.add_argument("--seed", type=int, default=0, help="seed of the problem sampler (default 0)")
     p.add_argument("--out", default="-", help="output JSON Lines file ('-', the default: standard output)")
-    robot_options(p, robot_help="draw only ends this arm reaches from its base: ur5e or panda (default: none)")
+    robot_options(
+        p, robot_help="draw only ends this arm reaches from its base: ur5e or panda (default: none)"
+    )
     p.set_defaults(func=cmd_problems)
 
 

@@ -45,6 +45,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from ..errors import PivotplanError
+from ..geometry.distance import segments_to_convex_hull_distance
 from ..geometry.rotations import (
     quaternion_from_matrix,
     transform_from_pose,
@@ -52,7 +53,6 @@ from ..geometry.rotations import (
 from ..plans.planfile import Plan
 from ..plans.trajectory import RobotInfo, Trajectory
 from ..robots import Arm, fk, solve_ik
-from ..geometry.distance import segments_to_convex_hull_distance
 from ..robots.follow import JUMP_RAD, follow_poses, interpolate_poses, lowest_link, object_clearance
 from ..robots.ur_ik import ur_follow
 from .timing import MotionSpeeds, segment_duration
@@ -171,8 +171,16 @@ def export_trajectory(
         object_points = pts[ConvexHull(pts).vertices]
     scene = _Scene(arm, T_wb, T_fg, plan, object_points, s)
     return _sample(
-        plan, scene, to_flange, from_gripper, T_wg, follow.q, set(follow.branch_changes), object_size,
-        plan_file, plan_sha256,
+        plan,
+        scene,
+        to_flange,
+        from_gripper,
+        T_wg,
+        follow.q,
+        set(follow.branch_changes),
+        object_size,
+        plan_file,
+        plan_sha256,
     )
 
 
@@ -210,7 +218,9 @@ class _Scene:
         if len(bad):
             i = int(bad[np.argmin(ks[bad])])
             raise ExportError(
-                int(ks[i]), "arm-collision", f"a link of the arm comes {-float(gap[i]) * 1000:.1f} mm into the object"
+                int(ks[i]),
+                "arm-collision",
+                f"a link of the arm comes {-float(gap[i]) * 1000:.1f} mm into the object",
             )
 
     def require_hand_clear(self, q: np.ndarray, corners: np.ndarray | None, k: int) -> None:
@@ -222,16 +232,22 @@ class _Scene:
         T = self.T_wb @ fk(self.arm, q) @ self.T_fg  # (m, 4, 4) gripper poses
         world = np.einsum("mij,cj->mci", T[:, :3, :3], corners) + T[:, None, :3, 3]
         if float(world[..., 2].min()) < 0:
-            raise ExportError(k, "arm-collision", "the open hand reaches below the table on a joint-space move")
+            raise ExportError(
+                k, "arm-collision", "the open hand reaches below the table on a joint-space move"
+            )
         if self.object_points is None:
             return
         T_ow = np.linalg.inv(self.object_pose(k))
         local = world @ T_ow[:3, :3].T + T_ow[:3, 3]  # (m, 8 b, 3) object frame
         boxes = local.reshape(len(q), -1, 8, 3)
         a, b = boxes[:, :, _EDGES[:, 0]], boxes[:, :, _EDGES[:, 1]]
-        d = segments_to_convex_hull_distance(a.reshape(-1, 3), b.reshape(-1, 3), self.object_points, cutoff=0.0)
+        d = segments_to_convex_hull_distance(
+            a.reshape(-1, 3), b.reshape(-1, 3), self.object_points, cutoff=0.0
+        )
         if float(d.min()) <= 0:
-            raise ExportError(k, "arm-collision", "the open hand would pass through the object on a joint-space move")
+            raise ExportError(
+                k, "arm-collision", "the open hand would pass through the object on a joint-space move"
+            )
 
 
 #: The 12 edges of a box by its corners (``itertools.product((-1, 1), repeat=3)`` order).

@@ -151,7 +151,9 @@ def segments_to_convex_hull_distance(
     rho = float(np.linalg.norm(hull.points[hull.vertices] - centre, axis=1).max())
     d = p1 - p0
     # The segment point nearest the centre bounds the distance from below: |x - c| - rho.
-    t_c = np.clip(np.einsum("ij,ij->i", centre - p0, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0, 1)
+    t_c = np.clip(
+        np.einsum("ij,ij->i", centre - p0, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0, 1
+    )
     out = np.linalg.norm(p0 + t_c[:, None] * d - centre, axis=1) - rho
     near = np.flatnonzero(out < cutoff)
     if not len(near):
@@ -159,7 +161,9 @@ def segments_to_convex_hull_distance(
 
     # First the facet planes' bound, max_f (n_f . x + d_f) <= distance (convex along the
     # segment too): where its minimum already exceeds the cutoff, that is the answer.
-    plane = _golden_min(lambda idx, x: (x @ eq[:, :3].T + eq[:, 3]).max(axis=1), p0[near], d[near], iterations)
+    plane = _golden_min(
+        lambda idx, x: (x @ eq[:, :3].T + eq[:, 3]).max(axis=1), p0[near], d[near], iterations
+    )
     out[near] = np.maximum(out[near], plane)
     near = near[plane < cutoff]
     if not len(near):

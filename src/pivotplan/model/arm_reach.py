@@ -71,7 +71,13 @@ def cached_reach_map(
             with np.load(path, allow_pickle=False) as f:
                 if str(f["key"]) == key.digest():
                     return ReachMap(
-                        arm.name, f["xy"], f["tilt_deg"], f["roll_deg"], f["z"], f["reach"], f["exact"],
+                        arm.name,
+                        f["xy"],
+                        f["tilt_deg"],
+                        f["roll_deg"],
+                        f["z"],
+                        f["reach"],
+                        f["exact"],
                         int(f["turns"]),
                     )
         except (OSError, ValueError, KeyError):
@@ -80,8 +86,15 @@ def cached_reach_map(
     if path is not None:
         buf = io.BytesIO()
         np.savez(
-            buf, key=key.digest(), xy=m.xy, tilt_deg=m.tilt_deg, roll_deg=m.roll_deg, z=m.z,
-            reach=m.reach, exact=m.exact, turns=m.turns,
+            buf,
+            key=key.digest(),
+            xy=m.xy,
+            tilt_deg=m.tilt_deg,
+            roll_deg=m.roll_deg,
+            z=m.z,
+            reach=m.reach,
+            exact=m.exact,
+            turns=m.turns,
         )
         try:
             path.parent.mkdir(parents=True, exist_ok=True)

@@ -45,7 +45,9 @@ class PlanningContext:
     reach_map : ReachMap or None
     """
 
-    def __init__(self, model, settings: PlannerSettings | None = None, *, reach_cache: Path | str | None = "default"):
+    def __init__(
+        self, model, settings: PlannerSettings | None = None, *, reach_cache: Path | str | None = "default"
+    ):
         self.model = model
         self.settings = settings or PlannerSettings()
         s = self.settings
@@ -88,7 +90,9 @@ class PlanningContext:
             cache = default_cache_dir() if reach_cache == "default" else reach_cache
             xy = (self.workspace_min[:2] + self.workspace_max[:2]) / 2.0
             z = (float(self.workspace_min[2]), float(self.workspace_max[2]))
-            self.reach_map, allowed = self.reach.configurations(model, xy, z, None if cache is None else Path(cache))
+            self.reach_map, allowed = self.reach.configurations(
+                model, xy, z, None if cache is None else Path(cache)
+            )
             self.graph = model.graph.restricted(allowed)
             self.reach.set_object(self.simplified_vertices, float(model.hull.hausdorff))
         warm_up()

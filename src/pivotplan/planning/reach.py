@@ -28,10 +28,10 @@ from pathlib import Path
 import numpy as np
 
 from ..model.arm_reach import cached_reach_map, configuration_heights, reachable_configurations
-
 from ..robots import Arm
 from ..robots import arm as arm_named
 from ..robots.follow import JUMP_RAD, follow_poses, lowest_link, object_clearance
+from ..robots.reach_map import ReachMap
 from ..robots.ur_ik import ur_follow_many, ur_ik_batch
 
 __all__ = ["ArmReach", "base_pose"]
@@ -80,7 +80,7 @@ class ArmReach:
         self.calls = 0
         self.object_points: np.ndarray | None = None  # set_object(): the hull the links keep clear of
         self.object_margin = 0.0
-        self.reach_map = None  # set by configurations()
+        self.reach_map: ReachMap | None = None  # set by configurations()
         self.spot = np.zeros(2)  # where the map was built: the planner's gripper spot, xy
 
     def set_object(self, points: np.ndarray, margin: float) -> None:
@@ -93,7 +93,10 @@ class ArmReach:
         """The least gap between the links and the object along ``q (n, j)`` and where."""
         if self.object_points is None or T_world_object is None:
             return np.inf, -1
-        gap = object_clearance(self.arm, q, self.T_world_base, T_world_object, self.object_points) - self.object_margin
+        gap = (
+            object_clearance(self.arm, q, self.T_world_base, T_world_object, self.object_points)
+            - self.object_margin
+        )
         i = int(np.argmin(gap))
         return float(gap[i]), i
 
@@ -106,7 +109,10 @@ class ArmReach:
             return False
         q, reached = ur_follow_many(self.arm, T_bf, q0[0, ok[0]], max_step=JUMP_RAD)
         for i in np.flatnonzero(reached == len(T_bf)):
-            if float(lowest_link(self.arm, q[i], self.T_world_base).min()) >= 0.0 and self._object_gap(q[i], T_wo)[0] >= 0:
+            if (
+                float(lowest_link(self.arm, q[i], self.T_world_base).min()) >= 0.0
+                and self._object_gap(q[i], T_wo)[0] >= 0
+            ):
                 return True
         return False
 
@@ -119,7 +125,12 @@ class ArmReach:
         lo = max(float(z_range[0]), float(z.min())) if z.size else float(z_range[0])
         hi = min(float(z_range[1]), float(z.max())) if z.size else float(z_range[1])
         m = cached_reach_map(
-            self.arm, self.T_world_base, np.linalg.inv(self.T_gripper_flange), xy, (lo, max(lo, hi)), cache_dir
+            self.arm,
+            self.T_world_base,
+            np.linalg.inv(self.T_gripper_flange),
+            xy,
+            (lo, max(lo, hi)),
+            cache_dir,
         )
         allowed = reachable_configurations(model.placements, model.grasps, model.collision_free.shape[1], m)
         self.reach_map, self.spot = m, np.asarray(xy, dtype=float)

@@ -67,7 +67,8 @@ def _reachable_choice(model, R: np.ndarray, options: np.ndarray, arm, rng: np.ra
     z = np.asarray(gs.center)[options[:, 0]] @ R[2] + height
     F = np.array([gs.grp2obj_rotations(int(g), np.array([2.0 * np.pi * k / n_a]))[0] for g, k in options])
     G = R @ F  # (k, 3, 3) gripper to world
-    keep = arm.reach_map.lookup(G[:, 2, :], z)  # row 2 of R_world_gripper: world up in the gripper frame
+    # Row 2 of R_world_gripper is world up in the gripper frame: the map's key.
+    keep = arm.reach_map.lookup(G[:, 2, :], z) if arm.reach_map is not None else np.ones(len(G), dtype=bool)
     left = list(np.flatnonzero(keep))
     while left:
         i = left.pop(int(rng.integers(len(left))))

@@ -29,6 +29,7 @@ continuous joint path through all of them? :func:`follow_poses` answers it:
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -125,7 +126,9 @@ def follow_poses(
     T_bf = np.asarray(T_base_flange, dtype=float)
     fine = np.zeros(len(T_bf), dtype=bool) if fine is None else np.asarray(fine, dtype=bool)
     whole = _follow_one(arm, T_bf, T_world_base, fine, table_clearance, starts)
-    cuts = [] if transit is None else [int(i) for i in np.flatnonzero(np.asarray(transit, dtype=bool)) if i > 0]
+    cuts = (
+        [] if transit is None else [int(i) for i in np.flatnonzero(np.asarray(transit, dtype=bool)) if i > 0]
+    )
     if whole.ok or not cuts or whole.index < cuts[0]:
         return whole
     return _follow_chains(arm, T_bf, T_world_base, fine, table_clearance, starts, cuts)
@@ -137,7 +140,7 @@ def _follow_chains(arm, T_bf, T_wb, fine, clearance, starts, cuts) -> FollowResu
     bounds = [0, *cuts, len(T_bf)]
     parts, changes = [], []
     q_end: np.ndarray | None = None
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+    for a, b in itertools.pairwise(bounds):
         first = starts if a == 0 else None
         if q_end is not None:
             cont = _follow_one(arm, T_bf[a - 1 : b], T_wb, fine[a - 1 : b], clearance, q_end[None])
@@ -169,7 +172,9 @@ def _follow_one(arm, T_bf, T_world_base, fine, table_clearance, starts) -> Follo
     if not len(starts):
         return FollowResult(None, 0, "unreachable", "the arm cannot reach the first pose")
     if numeric:
-        return _follow_lockstep(arm, T_bf, T_world_base, np.asarray(starts, dtype=float), fine, table_clearance)
+        return _follow_lockstep(
+            arm, T_bf, T_world_base, np.asarray(starts, dtype=float), fine, table_clearance
+        )
     best: np.ndarray | None = None
     best_cost = math.inf
     furthest = FollowResult(None, -1, "unreachable", "no IK solution at the first pose")
@@ -235,12 +240,16 @@ def _follow_lockstep(arm, T_bf, T_wb, starts, fine, clearance) -> FollowResult:
     qs = np.empty((k, len(T_bf), n))
     q = starts.copy()
     alive = np.ones(k, dtype=bool)
-    last: tuple[int, str, str] = (0, "unreachable", "")
     for i in range(len(T_bf)):
         steps = _steps(T_bf[i - 1], T_bf[i]) if i and fine[i] else 1
-        targets = [T_bf[i]] if i == 0 else [
-            T_bf[i] if j == steps else interpolate_pose(T_bf[i - 1], T_bf[i], j / steps) for j in range(1, steps + 1)
-        ]
+        targets = (
+            [T_bf[i]]
+            if i == 0
+            else [
+                T_bf[i] if j == steps else interpolate_pose(T_bf[i - 1], T_bf[i], j / steps)
+                for j in range(1, steps + 1)
+            ]
+        )
         for T in targets:
             live = np.flatnonzero(alive)
             res = numeric_ik_batch(
@@ -256,7 +265,10 @@ def _follow_lockstep(arm, T_bf, T_wb, starts, fine, clearance) -> FollowResult:
         low = lowest_link(arm, q[live], T_wb)
         if np.all(low < clearance):
             return FollowResult(
-                None, i, "arm-collision", f"a link of the arm reaches {-float(low.max()) * 1000:.1f} mm below the table"
+                None,
+                i,
+                "arm-collision",
+                f"a link of the arm reaches {-float(low.max()) * 1000:.1f} mm below the table",
             )
         alive[live[low < clearance]] = False
         qs[alive, i] = q[alive]
@@ -321,7 +333,9 @@ def object_clearance(
     R, t = T_ob[:, None, :3, :3], T_ob[:, None, :3, 3]
     a = np.einsum("smij,smj->smi", np.broadcast_to(R, (*p0.shape, 3)), p0) + t
     b = np.einsum("smij,smj->smi", np.broadcast_to(R, (*p1.shape, 3)), p1) + t
-    d = segments_to_convex_hull_distance(a.reshape(-1, 3), b.reshape(-1, 3), hull_points, cutoff=cutoff + r.max())
+    d = segments_to_convex_hull_distance(
+        a.reshape(-1, 3), b.reshape(-1, 3), hull_points, cutoff=cutoff + r.max()
+    )
     return (d.reshape(p0.shape[:2]) - r).min(axis=1)
 
 

@@ -31,6 +31,7 @@ import numpy as np
 from .arms import Arm
 from .batch_ik import numeric_ik_batch
 from .follow import lowest_link
+from .numeric_ik import reach_bound
 from .ur_ik import ur_ik_batch
 
 __all__ = ["ReachMap", "build_reach_map", "reachable"]
@@ -94,17 +95,20 @@ def reachable(
             ok[good] = True
             q_out[good] = q[good, k]
         return ok, q_out
+    # Beyond the reach bound no seed helps (and the search would creep towards it).
+    centre, radius = reach_bound(arm)
+    within = np.linalg.norm(T_bf[:, :3, 3] - centre, axis=1) <= radius
     tries = ([] if seeds is None else [np.asarray(seeds, dtype=float)]) + _seeds(arm, T_bf)
     for seed in tries:
-        todo = np.flatnonzero(~ok & np.all(np.isfinite(seed), axis=1))
+        todo = np.flatnonzero(~ok & within & np.all(np.isfinite(seed), axis=1))
         if not len(todo):
             continue
         res = numeric_ik_batch(arm, T_bf[todo], seed[todo])
         hit = todo[res.ok]
         q_hit = res.q[res.ok]
-        good = lowest_link(arm, q_hit, T_world_base) >= clearance
-        ok[hit[good]] = True
-        q_out[hit[good]] = q_hit[good]
+        above = lowest_link(arm, q_hit, T_world_base) >= clearance
+        ok[hit[above]] = True
+        q_out[hit[above]] = q_hit[above]
     return ok, q_out
 
 
@@ -237,7 +241,7 @@ def build_reach_map(
     roll = np.arange(0.0, 360.0 - 1e-9, roll_step_deg)
     lo, hi = float(z_range[0]), float(max(z_range[1], z_range[0]))
     step = z_step if z_step is not None else max((hi - lo) / 8.0, 0.005)
-    z = lo + step * np.arange(int(math.ceil((hi - lo) / step - 1e-9)) + 1)
+    z = lo + step * np.arange(math.ceil((hi - lo) / step - 1e-9) + 1)
     if turns is None:
         turns = 24 if arm.kinematics == "ur-dh" else 12
     R0 = _orientations(tilt, roll).reshape(-1, 3, 3)  # (c, 3, 3)
@@ -246,7 +250,9 @@ def build_reach_map(
     q_prev: np.ndarray | None = None
     for k in range(turns):
         psi = 2.0 * math.pi * k / turns
-        Rz = np.array([[math.cos(psi), -math.sin(psi), 0.0], [math.sin(psi), math.cos(psi), 0.0], [0.0, 0.0, 1.0]])
+        Rz = np.array(
+            [[math.cos(psi), -math.sin(psi), 0.0], [math.sin(psi), math.cos(psi), 0.0], [0.0, 0.0, 1.0]]
+        )
         T = np.zeros((len(R0), len(z), 4, 4))
         T[..., :3, :3] = (Rz @ R0)[:, None]
         T[..., 0, 3], T[..., 1, 3] = xy[0], xy[1]
@@ -256,8 +262,8 @@ def build_reach_map(
         ok, q = reachable(arm, T_world_base, T_wf, clearance=clearance, seeds=q_prev)
         exact |= ok.reshape(exact.shape)
         q_prev = q  # a turn's solutions seed the next turn (numerical arms)
-    exact = exact.reshape(len(tilt), len(roll), len(z))
-    return ReachMap(arm.name, np.asarray(xy, dtype=float), tilt, roll, z, _widen(exact), exact, turns)
+    cells = exact.reshape(len(tilt), len(roll), len(z))
+    return ReachMap(arm.name, np.asarray(xy, dtype=float), tilt, roll, z, _widen(cells), cells, turns)
 
 
 def _widen(exact: np.ndarray) -> np.ndarray:
