@@ -21,7 +21,7 @@ from pivotplan.model.gripper import Gripper
 from pivotplan.planning.planner import PlannerSettings, PlanningContext, plan
 from pivotplan.planning.sampling import sample_problems
 from pivotplan.robots import arm, fk, solve_ik
-from pivotplan.robots.batch_ik import numeric_ik_batch
+from pivotplan.robots.batch_ik import numeric_ik_batch, track_poses
 from pivotplan.robots.follow import capsule_segments, follow_poses, object_clearance
 from pivotplan.robots.reach_map import build_reach_map, reachable
 
@@ -215,3 +215,17 @@ def test_panda_unwinds_its_wrist_in_a_transit_it_cannot_turn_through():
     assert np.allclose(fk(a, res.q), T_bf, atol=1e-4)
     steps = np.abs(np.diff(res.q, axis=0)).max(axis=1)
     assert steps[np.arange(len(steps)) != 80].max() < 0.5  # continuous but at the transit
+
+
+def test_compiled_tracker_follows_a_smooth_path_and_stops_at_a_jump(rng):
+    a = arm("panda")
+    q_path = np.clip(a.q_home + np.cumsum(rng.normal(scale=0.01, size=(200, 7)), axis=0), a.q_min, a.q_max)
+    T = fk(a, q_path)
+    q, reached, jumped = track_poses(a, T, q_path[0], jump=0.5)
+    assert reached == 200 and not jumped
+    assert np.abs(fk(a, q) - T).max() < 1e-5
+    # A pose whose nearest solution is far from the one before: the tracker stops there.
+    T_far = T.copy()
+    T_far[120:] = fk(a, q_path[120:] + np.array([0, 0, 0, 0, 0, 0, 1.5]))  # the hand turned 86 deg at once
+    q, reached, jumped = track_poses(a, T_far, q_path[0], jump=0.5)
+    assert reached == 120 and len(q) == 120

@@ -53,6 +53,7 @@ from ..geometry.rotations import (
 from ..plans.planfile import Plan
 from ..plans.trajectory import RobotInfo, Trajectory
 from ..robots import Arm, fk, solve_ik
+from ..robots.batch_ik import track_poses
 from ..robots.follow import JUMP_RAD, follow_poses, interpolate_poses, lowest_link, object_clearance
 from ..robots.ur_ik import ur_follow
 from .timing import MotionSpeeds, segment_duration
@@ -71,12 +72,15 @@ class ExportError(PivotplanError):
     waypoint : int
     rule : str
         ``"unreachable"``, ``"joint-limit"``, ``"branch-jump"`` or ``"arm-collision"``.
+    detail : str
+        The message without the waypoint and the rule.
     """
 
     def __init__(self, waypoint: int, rule: str, message: str):
         super().__init__(f"waypoint {waypoint}: {rule}: {message}")
         self.waypoint = waypoint
         self.rule = rule
+        self.detail = message
 
 
 @dataclass(frozen=True)
@@ -160,16 +164,30 @@ def export_trajectory(
     held = plan.arrives_held()
     modes = [w.mode for w in plan.waypoints]
     transit = np.array([k > 0 and modes[k - 1] == "free" and modes[k] == "free" for k in range(len(modes))])
-    follow = follow_poses(
-        arm, T_bf, T_wb, fine=~np.array(held), table_clearance=s.table_clearance, transit=transit
-    )
-    if not follow.ok:
-        raise ExportError(max(follow.index, 0), follow.rule, follow.message)
-    assert follow.q is not None
     if object_points is not None:  # the hull's vertices are all the tests need
         pts = np.asarray(object_points, dtype=float)
         object_points = pts[ConvexHull(pts).vertices]
     scene = _Scene(arm, T_wb, T_fg, plan, object_points, s)
+
+    def transit_check(q_a: np.ndarray, q_b: np.ndarray, k: int) -> str | None:
+        try:
+            _joint_move(scene, q_a, q_b, _open_hand(plan, k), k, queue=False)
+        except ExportError as exc:
+            return exc.detail
+        return None
+
+    follow = follow_poses(
+        arm,
+        T_bf,
+        T_wb,
+        fine=~np.array(held),
+        table_clearance=s.table_clearance,
+        transit=transit,
+        transit_check=transit_check,
+    )
+    if not follow.ok:
+        raise ExportError(max(follow.index, 0), follow.rule, follow.message)
+    assert follow.q is not None
     return _sample(
         plan,
         scene,
@@ -254,16 +272,39 @@ class _Scene:
 _EDGES = np.array([(i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).count("1") == 1])
 
 
-def _joint_move(scene: _Scene, q_a: np.ndarray, q_b: np.ndarray, corners, k: int) -> np.ndarray:
+def _open_hand(plan: Plan, k: int) -> np.ndarray | None:
+    """The open hand's box corners on the free motion into waypoint ``k`` (gripper frame):
+    as wide as the grasp it left, or the one it goes to."""
+    wps = plan.waypoints
+    gid = next((w.grasp for w in reversed(wps[:k]) if w.grasp is not None), None) or next(
+        (w.grasp for w in wps[k:] if w.grasp is not None), None
+    )
+    return _box_corners(plan.grasps[gid]) if gid is not None else None
+
+
+def _joint_move(
+    scene: _Scene, q_a: np.ndarray, q_b: np.ndarray, corners, k: int, *, queue: bool = True
+) -> np.ndarray:
     """Samples of a straight joint-space move from ``q_a`` to ``q_b`` (excluding ``q_a``),
-    within the joint speeds, the hand and the links checked, ``(m, j)``."""
+    within the joint speeds, the hand and the links checked, ``(m, j)``; ``queue=False``
+    checks the links at once instead of with the rest of the trajectory."""
     arm, s = scene.arm, scene.s
     limit = s.joint_speed_fraction * arm.qd_max / s.rate_hz
     m = max(1, math.ceil(float(np.max(np.abs(q_b - q_a) / limit)) - 1e-9))
     u = np.arange(1, m + 1) / m
     qs = q_a + u[:, None] * (q_b - q_a)
     scene.require_hand_clear(qs, corners, k)
-    scene.require_links_clear(qs, k)
+    if queue:
+        scene.require_links_clear(qs, k)
+    elif scene.object_points is not None:
+        gap = object_clearance(scene.arm, qs, scene.T_wb, scene.object_pose(k), scene.object_points)
+        if float(gap.min()) < 0:
+            raise ExportError(k, "arm-collision", "a link of the arm would pass through the object")
+    below = lowest_link(scene.arm, qs, scene.T_wb)
+    if float(below.min()) < scene.s.table_clearance:
+        raise ExportError(
+            k, "arm-collision", "a link of the arm would reach below the table on a joint-space move"
+        )
     return qs
 
 
@@ -389,12 +430,18 @@ def _track(arm: Arm, T_bf: np.ndarray, q_a: np.ndarray, k: int) -> np.ndarray:
     """Joint positions along flange poses ``(m, 4, 4)``, each solved from the one before, ``(m, j)``.
 
     A UR arm is followed by the vectorised closed form (:func:`~pivotplan.robots.ur_ik.ur_follow`,
-    the same solutions as :func:`~pivotplan.robots.solve_ik` pose after pose); where it stops,
-    or for another arm, pose after pose, which also says why the arm cannot go on.
+    the same solutions as :func:`~pivotplan.robots.solve_ik` pose after pose), another arm by
+    the compiled tracker (:func:`~pivotplan.robots.batch_ik.track_poses`); where they stop,
+    pose after pose by :func:`~pivotplan.robots.solve_ik`, which also says why the arm
+    cannot go on.
     """
     if arm.kinematics == "ur-dh":
         q, fail = ur_follow(arm, T_bf, q_a, max_step=JUMP_RAD)
         if fail is None and len(q) == len(T_bf) and np.abs(q[0] - q_a).max() <= JUMP_RAD:
+            return q
+    else:  # the compiled tracker; where it stops, the general solver says why
+        q, reached, _ = track_poses(arm, T_bf, q_a, jump=JUMP_RAD)
+        if reached == len(T_bf):
             return q
     qs, q_prev = [], q_a
     for T in T_bf:

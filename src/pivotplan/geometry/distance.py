@@ -115,7 +115,7 @@ def segments_to_convex_hull_distance(
     hull_points: np.ndarray,
     *,
     cutoff: float = np.inf,
-    iterations: int = 24,
+    iterations: int = 20,
 ) -> np.ndarray:
     """Distance from line segments to the convex hull of ``hull_points`` (0 where they meet).
 
@@ -140,7 +140,7 @@ def segments_to_convex_hull_distance(
     The distance to a convex set is a convex function of the point, so along a segment
     it is a convex function of the segment parameter: a golden-section search finds its
     minimum; after ``iterations`` steps the parameter is within ``0.618^iterations`` of
-    the minimiser (2e-5 for 24), so the answer exceeds the distance by at most that times
+    the minimiser (7e-5 for 20), so the answer exceeds the distance by at most that times
     the segment's length.
     """
     p0 = np.asarray(p0, dtype=float).reshape(-1, 3)
@@ -165,7 +165,9 @@ def segments_to_convex_hull_distance(
         lambda idx, x: (x @ eq[:, :3].T + eq[:, 3]).max(axis=1), p0[near], d[near], iterations
     )
     out[near] = np.maximum(out[near], plane)
-    near = near[plane < cutoff]
+    # Below 0 a point of the segment is inside every facet plane: inside the hull.
+    out[near[plane <= 0]] = 0.0
+    near = near[(plane > 0) & (plane < cutoff)]
     if not len(near):
         return out
 

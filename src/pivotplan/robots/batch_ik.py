@@ -21,9 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .arms import Arm
-from .kinematics import _jacobian_from_frames, link_frames, pose_error
+from .kinematics import _jacobian_from_frames, dh_terms, link_frames, pose_error
 
-__all__ = ["BatchIKResult", "numeric_ik_batch"]
+__all__ = ["BatchIKResult", "numeric_ik_batch", "track_poses"]
 
 #: Iterations without a 0.1 % drop of a target's squared error that end its search.
 _PATIENCE = 8
@@ -137,3 +137,44 @@ def numeric_ik_batch(
         dq *= np.minimum(1.0, max_step / np.maximum(step, 1e-300))[:, None]
         q[todo] = np.clip(q[todo] + dq, arm.q_min, arm.q_max)
     return BatchIKResult(q, ok, it)
+
+
+def track_poses(
+    arm: Arm,
+    T_base_flange: np.ndarray,
+    q_start: np.ndarray,
+    *,
+    jump: float,
+    max_iterations: int = 40,
+    position_tol: float = 1e-6,
+    rotation_tol: float = 1e-5,
+    max_step: float = 0.3,
+) -> tuple[np.ndarray, int, bool]:
+    """Follow flange poses ``(m, 4, 4)`` from ``q_start (n,)``, each solved from the one
+    before, in compiled code (:mod:`._track_kernel`).
+
+    Returns
+    -------
+    q : (k, n) float
+        The solutions of the first ``k`` poses (``k == m`` when all were reached).
+    reached : int
+        ``k``.
+    jumped : bool
+        The stop was a joint jumping more than ``jump`` (else no convergence).
+    """
+    from ._track_kernel import track_path
+
+    # Writable contiguous float64 copies and plain scalars: one compiled signature (and one
+    # cache entry) for every caller.
+    K0, Kc, Ks = (np.array(K, dtype=np.float64) for K in dh_terms(arm))
+    T = np.array(np.asarray(T_base_flange, dtype=float).reshape(-1, 4, 4), dtype=np.float64)
+    q0 = np.array(np.clip(np.asarray(q_start, dtype=float).reshape(arm.n_joints), arm.q_min, arm.q_max))
+    arrays = [
+        np.array(a, dtype=np.float64) for a in (arm.dh_theta_offset, arm.T_last_flange, arm.q_min, arm.q_max)
+    ]
+    offset, T_last, q_min, q_max = arrays
+    q, reached, jumped = track_path(
+        K0, Kc, Ks, offset, T_last, bool(arm.dh_convention == "standard"), q_min, q_max, T, q0,
+        int(max_iterations), float(position_tol), float(rotation_tol), float(max_step), float(jump), 1e-6,
+    )  # fmt: skip
+    return q[:reached], int(reached), bool(jumped)

@@ -38,7 +38,7 @@ import numpy as np
 from ..geometry.distance import segments_to_convex_hull_distance
 from ..geometry.rotations import matrix_from_quaternion, quaternion_from_matrix, quaternion_slerp
 from .arms import Arm
-from .batch_ik import numeric_ik_batch
+from .batch_ik import numeric_ik_batch, track_poses
 from .ik import ik_solutions, solve_ik
 from .kinematics import capsule_segments
 
@@ -99,6 +99,7 @@ def follow_poses(
     table_clearance: float = 0.0,
     starts: np.ndarray | None = None,
     transit: np.ndarray | None = None,
+    transit_check=None,
 ) -> FollowResult:
     """Follow flange poses with one IK branch (or one per chain between transit poses).
 
@@ -118,6 +119,10 @@ def follow_poses(
     transit : (n,) bool, optional
         Poses the arm may reach by a joint-space move from the pose before, on another
         branch (tried only when one branch cannot follow the whole path).
+    transit_check : callable, optional
+        ``transit_check(q_from, q_to, index)``: why the joint-space move from ``q_from``
+        to ``q_to`` into transit pose ``index`` is not allowed (a collision), or None.
+        Only the candidates it allows are followed.
 
     Returns
     -------
@@ -131,12 +136,12 @@ def follow_poses(
     )
     if whole.ok or not cuts or whole.index < cuts[0]:
         return whole
-    return _follow_chains(arm, T_bf, T_world_base, fine, table_clearance, starts, cuts)
+    return _follow_chains(arm, T_bf, T_world_base, fine, table_clearance, starts, cuts, transit_check)
 
 
-def _follow_chains(arm, T_bf, T_wb, fine, clearance, starts, cuts) -> FollowResult:
+def _follow_chains(arm, T_bf, T_wb, fine, clearance, starts, cuts, transit_check) -> FollowResult:
     """Step 5: chains split at the transit poses ``cuts``, each from every IK solution at
-    its first pose, nearest the previous chain's end first."""
+    its first pose that the joint-space move into it may reach (``transit_check``)."""
     bounds = [0, *cuts, len(T_bf)]
     parts, changes = [], []
     q_end: np.ndarray | None = None
@@ -151,7 +156,12 @@ def _follow_chains(arm, T_bf, T_wb, fine, clearance, starts, cuts) -> FollowResu
             cands = ik_solutions(arm, T_bf[a], q_end)
             if arm.kinematics != "ur-dh":
                 cands = _with_wrist_starts(arm, T_bf[a], cands)
-            first = cands
+            why = [transit_check(q_end, c, a) if transit_check is not None else None for c in cands]
+            first = np.array([c for c, w in zip(cands, why, strict=True) if w is None]).reshape(
+                -1, arm.n_joints
+            )
+            if not len(first) and len(cands):
+                return FollowResult(None, a, "arm-collision", str(next(w for w in why if w)))
         res = _follow_one(arm, T_bf[a:b], T_wb, fine[a:b], clearance, first)
         if not res.ok or res.q is None:
             return FollowResult(None, a + max(res.index, 0), res.rule, res.message)
@@ -166,9 +176,7 @@ def _follow_one(arm, T_bf, T_world_base, fine, table_clearance, starts) -> Follo
     """Steps 1-4 for one chain of poses."""
     numeric = arm.kinematics != "ur-dh"
     if starts is None:
-        starts = ik_solutions(arm, T_bf[0], arm.q_home)
-        if numeric:
-            starts = _with_wrist_starts(arm, T_bf[0], starts)
+        starts = _numeric_starts(arm, T_bf[0]) if numeric else ik_solutions(arm, T_bf[0], arm.q_home)
     if not len(starts):
         return FollowResult(None, 0, "unreachable", "the arm cannot reach the first pose")
     if numeric:
@@ -220,6 +228,25 @@ def _follow(arm, T_bf, T_wb, q0, fine, clearance) -> FollowResult:
     return FollowResult(qs)
 
 
+def _numeric_starts(arm: Arm, T0: np.ndarray, *, random: int = 8) -> np.ndarray:
+    """Distinct solutions at ``T0`` ``(k, n)`` of a numerical arm: from
+    the home pose, from it with the last joint at 10-90 % of its range, and from ``random``
+    seeds drawn within the limits (``default_rng(0)``: deterministic), by the compiled
+    solver."""
+    seeds = np.repeat(arm.q_home[None], 6, axis=0)
+    seeds[1:, -1] = arm.q_min[-1] + np.array([0.1, 0.3, 0.5, 0.7, 0.9]) * (arm.q_max[-1] - arm.q_min[-1])
+    rng = np.random.default_rng(0)
+    seeds = np.vstack([seeds, rng.uniform(arm.q_min, arm.q_max, size=(random, arm.n_joints))])
+    out: list[np.ndarray] = []
+    for seed in seeds:
+        q, reached, _ = track_poses(arm, T0[None], seed, jump=math.inf, max_iterations=100)
+        if reached and all(np.max(np.abs(q[0] - o)) > 1e-3 for o in out):
+            out.append(q[0])
+    if not out:  # the batch has no restarts: the general solver decides
+        return np.reshape(ik_solutions(arm, T0, arm.q_home), (-1, arm.n_joints))
+    return np.array(out)
+
+
 def _with_wrist_starts(arm: Arm, T0: np.ndarray, starts: np.ndarray) -> np.ndarray:
     """``starts (k, n)`` and the solutions at ``T0`` from the home pose with the last joint
     at 10, 30, 50, 70 and 90 % of its range (distinct ones only)."""
@@ -234,50 +261,46 @@ def _with_wrist_starts(arm: Arm, T0: np.ndarray, starts: np.ndarray) -> np.ndarr
 
 
 def _follow_lockstep(arm, T_bf, T_wb, starts, fine, clearance) -> FollowResult:
-    """:func:`_follow` of every start at once (numerical arms): each pose one batched solve
-    seeded by each live candidate's joints at the pose before."""
-    k, n = len(starts), arm.n_joints
-    qs = np.empty((k, len(T_bf), n))
-    q = starts.copy()
-    alive = np.ones(k, dtype=bool)
-    for i in range(len(T_bf)):
-        steps = _steps(T_bf[i - 1], T_bf[i]) if i and fine[i] else 1
-        targets = (
-            [T_bf[i]]
-            if i == 0
-            else [
-                T_bf[i] if j == steps else interpolate_pose(T_bf[i - 1], T_bf[i], j / steps)
-                for j in range(1, steps + 1)
-            ]
-        )
-        for T in targets:
-            live = np.flatnonzero(alive)
-            res = numeric_ik_batch(
-                arm, np.repeat(T[None], len(live), axis=0), q[live], position_tol=1e-6, rotation_tol=1e-5
-            )
-            jump = np.abs(res.q - q[live]).max(axis=1)
-            good = res.ok & (jump <= JUMP_RAD)
-            if not good.any():
-                return _why_stopped(arm, T, q[live[0]], i, res.ok, jump, live)
-            alive[live[~good]] = False
-            q[live[good]] = res.q[good]
-        live = np.flatnonzero(alive)
-        low = lowest_link(arm, q[live], T_wb)
-        if np.all(low < clearance):
-            return FollowResult(
-                None,
-                i,
-                "arm-collision",
-                f"a link of the arm reaches {-float(low.max()) * 1000:.1f} mm below the table",
-            )
-        alive[live[low < clearance]] = False
-        qs[alive, i] = q[alive]
-    live = np.flatnonzero(alive)
-    cost = np.abs(np.diff(qs[live], axis=1)).sum(axis=(1, 2))
-    return FollowResult(qs[live[int(np.argmin(cost))]])
+    """:func:`_follow` of every start for a numerical arm: each start tracked through the
+    poses (and the ``fine`` steps between them) by the compiled tracker; of those that
+    reach the last pose with every link above the table, the least joint motion wins."""
+    targets, owner = [T_bf[0]], [0]
+    for i in range(1, len(T_bf)):
+        steps = _steps(T_bf[i - 1], T_bf[i]) if fine[i] else 1
+        for j in range(1, steps + 1):
+            targets.append(T_bf[i] if j == steps else interpolate_pose(T_bf[i - 1], T_bf[i], j / steps))
+            owner.append(i)
+    T_all, idx = np.array(targets), np.array(owner)
+    last = np.r_[np.flatnonzero(np.diff(idx)), len(idx) - 1]  # the target that is each pose
+    best: np.ndarray | None = None
+    best_cost = math.inf
+    furthest = FollowResult(None, -1, "unreachable", "no IK solution at the first pose")
+    for q0 in starts:
+        q, reached, _ = track_poses(arm, T_all, q0, jump=JUMP_RAD)
+        if reached < len(T_all):
+            i = int(idx[reached])
+            if i > furthest.index:
+                furthest = _why_stopped(arm, T_all[reached], q[reached - 1] if reached else q0, i)
+            continue
+        qs = q[last]
+        low = lowest_link(arm, qs, T_wb)
+        if np.any(low < clearance):
+            i = int(np.argmax(low < clearance))
+            if i > furthest.index:
+                furthest = FollowResult(
+                    None,
+                    i,
+                    "arm-collision",
+                    f"a link of the arm reaches {-float(low[i]) * 1000:.1f} mm below the table",
+                )
+            continue
+        cost = float(np.abs(np.diff(qs, axis=0)).sum())
+        if cost < best_cost:
+            best, best_cost = qs, cost
+    return FollowResult(best) if best is not None else furthest
 
 
-def _why_stopped(arm, T, q_prev, i, converged, jump, live) -> FollowResult:
+def _why_stopped(arm, T, q_prev, i) -> FollowResult:
     """The reason the last candidates stop at pose ``i``: the general solver's answer from
     the pose before (unreachable, joint-limit), or the jump of the nearest solution."""
     res = solve_ik(arm, T, q_prev)
