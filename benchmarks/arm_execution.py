@@ -1,6 +1,7 @@
 """Arm execution at real size: do the UR5e and the Panda follow the solved plans, and pass the checker?
 
-YCB objects at their true size, prepared for two grippers (the Robotiq 2F-85 preset
+YCB objects at their true size (or, `--family dexnet`, the paper's 13 Dex-Net objects at
+the size of their files, 5.7-15.8 cm), prepared for two grippers (the Robotiq 2F-85 preset
 and the default 14 cm gripper); problems sampled per object and tilt limit as in
 `validity_real_size.py` (the same seeds), solved by the pivoting planner. Every solved
 plan is exported for each arm from its default base (`export_trajectory`, with the
@@ -46,6 +47,11 @@ OBJECTS = (
     "035_power_drill 048_hammer"
 ).split()
 GRIPPERS = ("robotiq-2f85", "default")
+# The paper's 13 Dex-Net objects at the size of their files (millimetres): 5.7-15.8 cm.
+DEXNET = (
+    "bar_clamp chair climbing_hold clipper endstop_holder mug nozzle part1 part3 pipe_connector_simplified "
+    "power_plug turbine_housing_simplified vase_simplified"
+).split()
 RULES = ("unreachable", "joint-limit", "branch-jump", "arm-collision")
 
 
@@ -56,14 +62,14 @@ def run_job(job: tuple) -> list[dict]:
     from pivotplan.planning.planner import PlannerSettings, PlanningContext
     from pivotplan.robots import arm as arm_named
 
-    name, gripper_name, n, tilts, seed, arm_names, arm_aware, replay = job
+    family, name, gripper_name, n, tilts, seed, arm_names, arm_aware, replay = job
     gripper = Gripper.preset(gripper_name)
     T_flange_gripper = gripper.flange_to_gripper()
     arms = [arm_named(a) for a in arm_names]
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            model = pivotplan.prepare(f"ycb:{name}", gripper=gripper)
+            model = pivotplan.prepare(f"{family}:{name}", gripper=gripper)
     except pivotplan.PivotplanError as exc:
         return [{"object": name, "gripper": gripper_name, "refused": str(exc)}]
     size = float(model.mesh.diagonal)
@@ -152,7 +158,8 @@ def _pct(x: list[float], q: float) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=10, help="problems per object, gripper and tilt limit")
-    parser.add_argument("--objects", default=",".join(OBJECTS), help="comma-separated YCB names")
+    parser.add_argument("--family", choices=("ycb", "dexnet"), default="ycb", help="object collection")
+    parser.add_argument("--objects", default=None, help="comma-separated names (default: the family's list)")
     parser.add_argument("--tilts", default="40,60", help="tilt limits, degrees")
     parser.add_argument("--grippers", default=",".join(GRIPPERS), help="gripper presets")
     parser.add_argument("--arms", default="ur5e,panda")
@@ -173,8 +180,8 @@ def main() -> None:
     tilts = [float(t) for t in args.tilts.split(",")]
     arms = args.arms.split(",")
     jobs = [
-        (name, g, args.n, tilts, args.seed, arms, args.arm_aware, args.replay)
-        for name in args.objects.split(",")
+        (args.family, name, g, args.n, tilts, args.seed, arms, args.arm_aware, args.replay)
+        for name in (args.objects.split(",") if args.objects else OBJECTS if args.family == "ycb" else DEXNET)
         for g in args.grippers.split(",")
     ]
     t_start = time.perf_counter()
@@ -183,13 +190,14 @@ def main() -> None:
         for job, part in zip(jobs, pool.map(run_job, jobs), strict=True):
             rows += part
             print(
-                f"  {job[0]} / {job[1]}: {len(part)} exports ({time.perf_counter() - t_start:.0f} s)",
+                f"  {job[1]} / {job[2]}: {len(part)} exports ({time.perf_counter() - t_start:.0f} s)",
                 flush=True,
             )
     refused_objects = [r for r in rows if "arm" not in r]
     rows = [r for r in rows if "arm" in r]
     print(
-        f"{len(jobs)} object/gripper pairs ({len(refused_objects)} refused by prepare), {args.n} problems "
+        f"{len(jobs)} {args.family} object/gripper pairs ({len(refused_objects)} refused by prepare), "
+        f"{args.n} problems "
         f"each at tilt limits {args.tilts}, seed {args.seed}; {time.perf_counter() - t_start:.0f} s on "
         f"{args.workers} worker(s); "
         + ("arm-aware planning" if args.arm_aware else "plain planning, then export")

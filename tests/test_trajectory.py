@@ -250,3 +250,31 @@ def test_arm_aware_planning_gives_plans_the_arm_can_execute(tmp_path, capsys):
     assert main(far) == 1
     lines = capsys.readouterr().out
     assert "infeasible" in lines and "ur5e cannot reach the initial grasp" in lines, lines
+
+
+def test_view_draws_the_arm_at_every_waypoint(box_plan, tmp_path):
+    # `view --robot ur5e`: the page carries the arm's capsules at each waypoint, world
+    # frame, as `export` moves it; the last link ends at the flange.
+    path, plan = box_plan
+    out = tmp_path / "v.html"
+    assert main(["view", str(path), "--robot", "ur5e", "--gripper", "robotiq-2f85", "--out", str(out)]) == 0
+    html = out.read_text()
+    data = json.loads(
+        html[html.index("const D = ") + len("const D = ") : html.index(";\nconst W = D.waypoints")]
+    )
+    segs = np.array(data["arm"]["segments"])
+    assert data["arm"]["name"] == "ur5e" and segs.shape[:2] == (
+        len(plan.waypoints),
+        len(arm("ur5e").capsules),
+    )
+    traj = _export(plan)
+    reached = np.flatnonzero(traj.waypoint >= 0)
+    T_wf = arm("ur5e").T_world_base @ fk(arm("ur5e"), traj.q[reached])
+    # Every capsule lies within a link's reach of the flange, and the hand's end of the
+    # arm moves with the flange from waypoint to waypoint.
+    dist = np.linalg.norm(segs[:, -1, 1] - T_wf[:, :3, 3], axis=1)
+    assert dist.max() < 0.2 and np.ptp(dist) < 1e-3
+    assert 'id="showArm"' in html
+    # Without --robot no arm; --gripper alone is refused.
+    assert main(["view", str(path), "--out", str(tmp_path / "w.html")]) == 0
+    assert main(["view", str(path), "--gripper", "robotiq-2f85", "--out", str(tmp_path / "x.html")]) == 2

@@ -111,7 +111,20 @@ def cmd_view(args) -> int:
         print(f"error: --out {out}: the viewer is an .html file", file=sys.stderr)
         return EXIT_INPUT
     V, F = load_plan_mesh(plan)
-    path = write_viewer_html(plan, V, F, out)
+    traj = None
+    if args.robot:  # the arm at each waypoint's joints, as `export` moves it
+        from .robot_commands import plan_trajectory
+
+        traj = plan_trajectory(
+            Path(args.plan), plan, V, F, robot=args.robot, base=args.robot_base, gripper=args.gripper
+        )
+        if isinstance(traj, str):
+            print(f"{args.plan}: {traj}", file=sys.stderr)
+            return EXIT_FAILED
+    elif args.robot_base is not None or args.gripper:
+        print("error: --robot-base and --gripper place and equip the arm: give --robot too", file=sys.stderr)
+        return EXIT_INPUT
+    path = write_viewer_html(plan, V, F, out, trajectory=traj)
     print(f"{path}: open it in a browser (works offline; {path.stat().st_size / 1e6:.1f} MB)")
     if args.serve:
         import functools
@@ -161,4 +174,5 @@ def add_view(sub) -> None:
     p.add_argument("--out", help="output .html (default: next to the plan)")
     p.add_argument("--serve", action="store_true", help="also serve it on localhost")
     p.add_argument("--port", type=int, default=8000, help="port of the local web server with --serve")
+    arm_options(p, robot_help="draw this arm (ur5e or panda) at each waypoint, as `export` moves it")
     p.set_defaults(func=cmd_view)

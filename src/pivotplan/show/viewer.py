@@ -18,10 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from .._files import write_atomic
+from ..geometry.rotations import transform_from_pose
 from ..model.hull import build_hulls
 from ..model.placements import compute_placements
 from ..plans.modes import MODES, mode_hex
 from ..plans.planfile import Plan, PlanError
+from ..plans.trajectory import Trajectory
+from ..robots import arm as arm_named
+from ..robots import capsule_segments
 
 __all__ = ["viewer_data", "write_viewer_html"]
 
@@ -38,8 +42,35 @@ def _r(a, nd=6) -> list:
     return np.round(np.asarray(a, dtype=float), nd).tolist()
 
 
-def viewer_data(plan: Plan, vertices_obj: np.ndarray, faces: np.ndarray, *, max_faces: int = 60000) -> dict:
+def _arm_data(trajectory: Trajectory, n_waypoints: int) -> dict:
+    """The arm's capsules at each waypoint, world frame: ``{"name", "radius": (m,),
+    "segments": (n, m, 2, 3)}``, from the samples that reach the waypoints."""
+    reached = np.flatnonzero(trajectory.waypoint >= 0)
+    if len(reached) != n_waypoints:
+        raise PlanError(
+            "the trajectory does not reach every waypoint of the plan: it was made for another plan"
+        )
+    q = trajectory.q[reached][np.argsort(trajectory.waypoint[reached])]
+    a = arm_named(trajectory.robot.name)
+    T_wb = transform_from_pose(trajectory.robot.base_pos, trajectory.robot.base_quat_wxyz)
+    p0, p1 = capsule_segments(a, q)  # (n, m, 3) base frame
+    R, t = T_wb[:3, :3], T_wb[:3, 3]
+    seg = np.stack([p0 @ R.T + t, p1 @ R.T + t], axis=2)  # (n, m, 2, 3)
+    return {"name": a.name, "radius": _r(a.capsules.radius), "segments": _r(seg, 5)}
+
+
+def viewer_data(
+    plan: Plan,
+    vertices_obj: np.ndarray,
+    faces: np.ndarray,
+    *,
+    max_faces: int = 60000,
+    trajectory: Trajectory | None = None,
+) -> dict:
     """Everything the page draws, as plain JSON-ready data (object frame, metres).
+
+    With a robot ``trajectory`` of the plan (``export``), the arm's link capsules at every
+    waypoint too (world frame).
 
     Raises
     ------
@@ -91,12 +122,21 @@ def viewer_data(plan: Plan, vertices_obj: np.ndarray, faces: np.ndarray, *, max_
         "placements": [_r(p.support_obj) for p in places],
         "waypoints": wps,
         "colours": MODE_COLOURS,
+        "arm": None if trajectory is None else _arm_data(trajectory, len(wps)),
     }
 
 
-def write_viewer_html(plan: Plan, vertices_obj: np.ndarray, faces: np.ndarray, out: str | Path) -> Path:
-    """Write the viewer page (atomically) and return its path."""
-    data = viewer_data(plan, vertices_obj, faces)
+def write_viewer_html(
+    plan: Plan,
+    vertices_obj: np.ndarray,
+    faces: np.ndarray,
+    out: str | Path,
+    *,
+    trajectory: Trajectory | None = None,
+) -> Path:
+    """Write the viewer page (atomically) and return its path (the arm too, given its
+    ``trajectory``)."""
+    data = viewer_data(plan, vertices_obj, faces, trajectory=trajectory)
     page = (resources.files("pivotplan.show") / "viewer_page.html").read_text(encoding="utf-8")
     html = page.replace("__DATA__", json.dumps(data, separators=(",", ":")).replace("</", "<\\/"))
     return write_atomic(out, html)
