@@ -229,3 +229,23 @@ def test_compiled_tracker_follows_a_smooth_path_and_stops_at_a_jump(rng):
     T_far[120:] = fk(a, q_path[120:] + np.array([0, 0, 0, 0, 0, 0, 1.5]))  # the hand turned 86 deg at once
     q, reached, jumped = track_poses(a, T_far, q_path[0], jump=0.5)
     assert reached == 120 and len(q) == 120
+
+
+@pytest.mark.parametrize("name", ["ur5e", "panda"])
+def test_the_vectorised_follower_agrees_with_solving_pose_after_pose(name):
+    # follow_poses tracks all starts at once (ur_follow_many, or the compiled tracker);
+    # _follow solves each pose with solve_ik from the one before. Same branch, same joints.
+    from pivotplan.robots.follow import _follow
+
+    a = arm(name)
+    T_fg = HAND.flange_to_gripper()
+    yaws = np.radians(np.arange(0, 121, 2))
+    poses = np.array([_down(0.05 * math.cos(y), 0.05 * math.sin(y), 0.1 + 0.05 * y, y) for y in yaws])
+    T_bf = np.linalg.inv(a.T_world_base) @ poses @ np.linalg.inv(T_fg)
+    fine = np.zeros(len(yaws), dtype=bool)
+    fine[30] = True  # one far move followed in small steps
+    T_bf[30:, :3, 3] += np.array([0.0, 0.08, 0.0])
+    res = follow_poses(a, T_bf, a.T_world_base, fine=fine)
+    assert res.ok
+    ref = _follow(a, T_bf, a.T_world_base, res.q[0], fine, 0.0)
+    assert ref.ok and np.abs(ref.q - res.q).max() < (1e-9 if name == "ur5e" else 1e-4)

@@ -37,7 +37,6 @@ kinematics and samples them at a fixed rate:
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -45,16 +44,15 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from ..errors import PivotplanError
-from ..geometry.distance import segments_to_convex_hull_distance
 from ..geometry.rotations import (
     quaternion_from_matrix,
-    transform_from_pose,
 )
 from ..plans.planfile import Plan
 from ..plans.trajectory import RobotInfo, Trajectory
 from ..robots import Arm, fk, solve_ik
 from ..robots.batch_ik import track_poses
 from ..robots.follow import JUMP_RAD, follow_poses, interpolate_poses, lowest_link, object_clearance
+from ..robots.transit import joint_move, joint_move_collision
 from ..robots.ur_ik import ur_follow
 from .timing import MotionSpeeds, segment_duration
 
@@ -159,7 +157,7 @@ def export_trajectory(
     T_fg = np.asarray(flange_to_gripper, dtype=float)
     to_flange = np.linalg.inv(T_wb)
     from_gripper = np.linalg.inv(T_fg)
-    T_wg = np.array([transform_from_pose(w.gripper_pos, w.gripper_quat_wxyz) for w in plan.waypoints])
+    T_wg = plan.gripper_poses()
     T_bf = to_flange @ T_wg @ from_gripper  # (n, 4, 4) flange targets in the base frame
     held = plan.arrives_held()
     modes = [w.mode for w in plan.waypoints]
@@ -171,7 +169,7 @@ def export_trajectory(
 
     def transit_check(q_a: np.ndarray, q_b: np.ndarray, k: int) -> str | None:
         try:
-            _joint_move(scene, q_a, q_b, _open_hand(plan, k), k, queue=False)
+            _joint_move(scene, q_a, q_b, plan.open_hand_corners(k), k)
         except ExportError as exc:
             return exc.detail
         return None
@@ -213,10 +211,14 @@ class _Scene:
     object_points: np.ndarray | None
     s: ExportSettings
     queued: list = field(default_factory=list)
+    T_wo: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "T_wo", self.plan.object_poses())
 
     def object_pose(self, k: int) -> np.ndarray:
-        w = self.plan.waypoints[k]
-        return transform_from_pose(w.object_pos, w.object_quat_wxyz)
+        """``T_world_object`` at waypoint ``k``, ``(4, 4)``."""
+        return self.T_wo[k]
 
     def require_links_clear(self, q: np.ndarray, k: int) -> None:
         """Queue ``q (m, j)`` to be checked against the object in its pose at waypoint ``k``
@@ -230,7 +232,7 @@ class _Scene:
             return
         q = np.vstack([qs for qs, _ in self.queued])
         ks = np.concatenate([np.full(len(qs), k) for qs, k in self.queued])
-        poses = np.array([self.object_pose(int(k)) for k in ks])
+        poses = self.T_wo[ks]
         gap = object_clearance(self.arm, q, self.T_wb, poses, self.object_points)
         bad = np.flatnonzero(gap < 0)
         if len(bad):
@@ -241,70 +243,25 @@ class _Scene:
                 f"a link of the arm comes {-float(gap[i]) * 1000:.1f} mm into the object",
             )
 
-    def require_hand_clear(self, q: np.ndarray, corners: np.ndarray | None, k: int) -> None:
-        """``arm-collision`` at waypoint ``k`` when the open hand (its boxes' ``corners``,
-        gripper frame, 8 per box) along ``q (m, j)`` reaches below the table or into the
-        object at its pose at ``k``."""
-        if corners is None or not len(q):
-            return
-        T = self.T_wb @ fk(self.arm, q) @ self.T_fg  # (m, 4, 4) gripper poses
-        world = np.einsum("mij,cj->mci", T[:, :3, :3], corners) + T[:, None, :3, 3]
-        if float(world[..., 2].min()) < 0:
-            raise ExportError(
-                k, "arm-collision", "the open hand reaches below the table on a joint-space move"
-            )
-        if self.object_points is None:
-            return
-        T_ow = np.linalg.inv(self.object_pose(k))
-        local = world @ T_ow[:3, :3].T + T_ow[:3, 3]  # (m, 8 b, 3) object frame
-        boxes = local.reshape(len(q), -1, 8, 3)
-        a, b = boxes[:, :, _EDGES[:, 0]], boxes[:, :, _EDGES[:, 1]]
-        d = segments_to_convex_hull_distance(
-            a.reshape(-1, 3), b.reshape(-1, 3), self.object_points, cutoff=0.0
-        )
-        if float(d.min()) <= 0:
-            raise ExportError(
-                k, "arm-collision", "the open hand would pass through the object on a joint-space move"
-            )
 
-
-#: The 12 edges of a box by its corners (``itertools.product((-1, 1), repeat=3)`` order).
-_EDGES = np.array([(i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).count("1") == 1])
-
-
-def _open_hand(plan: Plan, k: int) -> np.ndarray | None:
-    """The open hand's box corners on the free motion into waypoint ``k`` (gripper frame):
-    as wide as the grasp it left, or the one it goes to."""
-    wps = plan.waypoints
-    gid = next((w.grasp for w in reversed(wps[:k]) if w.grasp is not None), None) or next(
-        (w.grasp for w in wps[k:] if w.grasp is not None), None
-    )
-    return _box_corners(plan.grasps[gid]) if gid is not None else None
-
-
-def _joint_move(
-    scene: _Scene, q_a: np.ndarray, q_b: np.ndarray, corners, k: int, *, queue: bool = True
-) -> np.ndarray:
+def _joint_move(scene: _Scene, q_a: np.ndarray, q_b: np.ndarray, corners, k: int) -> np.ndarray:
     """Samples of a straight joint-space move from ``q_a`` to ``q_b`` (excluding ``q_a``),
-    within the joint speeds, the hand and the links checked, ``(m, j)``; ``queue=False``
-    checks the links at once instead of with the rest of the trajectory."""
+    within the joint speeds, checked for the hand and the links against the table and the
+    object (:func:`~pivotplan.robots.transit.joint_move_collision`), ``(m, j)``."""
     arm, s = scene.arm, scene.s
-    limit = s.joint_speed_fraction * arm.qd_max / s.rate_hz
-    m = max(1, math.ceil(float(np.max(np.abs(q_b - q_a) / limit)) - 1e-9))
-    u = np.arange(1, m + 1) / m
-    qs = q_a + u[:, None] * (q_b - q_a)
-    scene.require_hand_clear(qs, corners, k)
-    if queue:
-        scene.require_links_clear(qs, k)
-    elif scene.object_points is not None:
-        gap = object_clearance(scene.arm, qs, scene.T_wb, scene.object_pose(k), scene.object_points)
-        if float(gap.min()) < 0:
-            raise ExportError(k, "arm-collision", "a link of the arm would pass through the object")
-    below = lowest_link(scene.arm, qs, scene.T_wb)
-    if float(below.min()) < scene.s.table_clearance:
-        raise ExportError(
-            k, "arm-collision", "a link of the arm would reach below the table on a joint-space move"
-        )
+    qs = joint_move(q_a, q_b, s.joint_speed_fraction * arm.qd_max / s.rate_hz)
+    why = joint_move_collision(
+        arm,
+        qs,
+        scene.T_wb,
+        scene.T_fg,
+        hand_corners=corners,
+        T_world_object=scene.object_pose(k),
+        object_points=scene.object_points,
+        clearance=s.table_clearance,
+    )
+    if why:
+        raise ExportError(k, "arm-collision", why)
     return qs
 
 
@@ -321,7 +278,6 @@ def _sample(plan, scene, to_flange, from_gripper, T_wg, q_wp, changes, size, pla
     rows.append((q_wp[0], _COMMAND[wps[0].mode], wps[0].mode == "roll", 0))
     pause = max(0, math.ceil(s.pause_s * s.rate_hz - 1e-9))
     q_prev = q_wp[0]
-    released: str | None = None
     for k in range(1, len(wps)):
         here = _COMMAND[wps[k - 1].mode], wps[k - 1].mode == "roll"
         nxt = motion_cmd[k], motion_roll[k]
@@ -329,11 +285,7 @@ def _sample(plan, scene, to_flange, from_gripper, T_wg, q_wp, changes, size, pla
             rows += [(q_prev, nxt[0], nxt[1], -1)] * pause  # the fingers close or open
         # The samples are tracked from the one before, the waypoint's too: a redundant arm's
         # IK depends on the path, so the branch-level solution q_wp[k] only sizes the motion.
-        released = wps[k - 1].grasp or released
-        corners = None
-        if not held_in[k]:  # a free motion: the open gripper, as wide as the grasp it left or goes to
-            gid = released or wps[k].grasp
-            corners = _box_corners(plan.grasps[gid]) if gid is not None else None
+        corners = None if held_in[k] else plan.open_hand_corners(k)  # a free motion: the open hand
         if k in changes:  # onto another branch: a joint-space move of the open hand
             qs = _joint_move(scene, q_prev, q_wp[k], corners, k)
         else:
@@ -378,17 +330,6 @@ def _sample(plan, scene, to_flange, from_gripper, T_wg, q_wp, changes, size, pla
         force_z=np.where(compliant, -abs(s.press_force), 0.0),
         waypoint=np.array([r[3] for r in rows], dtype=np.int64),
     )
-
-
-def _box_corners(grasp) -> np.ndarray | None:
-    """The corners of a plan grasp's gripper boxes in the gripper frame, ``(8 b, 3)``, or None."""
-    boxes = list(getattr(grasp, "gripper_boxes", None) or [])
-    if not boxes:
-        return None
-    c = np.array([b["center"] for b in boxes], dtype=float)
-    h = np.array([b["half_extents"] for b in boxes], dtype=float)
-    signs = np.array(list(itertools.product((-1, 1), repeat=3)), dtype=float)
-    return (c[:, None, :] + signs[None] * h[:, None, :]).reshape(-1, 3)
 
 
 #: How far a lifted free motion keeps the open gripper's boxes above the table, metres.

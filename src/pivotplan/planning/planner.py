@@ -8,6 +8,7 @@ succeeds or the attempts run out; the result becomes a plan file (:mod:`.assembl
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -76,10 +77,32 @@ def plan(
             break
         segments, failed_edge = search.plan_path(path, adjacency)
         if segments is not None:
-            return finish(PlanStatus.SOLVED, None, segments)
+            solved = finish(PlanStatus.SOLVED, None, segments)
+            failed_edge = _arm_refusal(ctx, search, solved, path)
+            if failed_edge is None:
+                if ctx.reach is None:
+                    return solved
+                # planning_ms includes the arm's check of the whole plan
+                ms = round((time.perf_counter() - t0) * 1000.0, 3)
+                return dataclasses.replace(solved, stats={**solved.stats, "planning_ms": ms})
         assert failed_edge is not None  # no segments: the edge that failed
         removed.add(failed_edge)
     return finish(PlanStatus.INFEASIBLE, _why_infeasible(search, adjacency, tilt_deg))
+
+
+def _arm_refusal(ctx: PlanningContext, search: RegraspSearch, plan: Plan, path: list[int]):
+    """With an arm: the regrasp-graph edge to drop when the arm cannot execute the whole
+    ``plan`` (its segment, or the one after the free motion where it fails), else None."""
+    if ctx.reach is None:
+        return None
+    why = ctx.reach.plan_why_not(plan)
+    if why is None:
+        return None
+    k, search.last_reason = why
+    runs = plan.held_segments()  # one run of held waypoints per segment, in order
+    j = next((i for i, (_, last, _) in enumerate(runs) if last >= k), len(runs) - 1)
+    a, b = path[j], path[j + 1]
+    return (min(a, b), max(a, b))
 
 
 def _snap_gripper(R_obj: np.ndarray, G: np.ndarray, gf: GraspFrame) -> np.ndarray:

@@ -16,8 +16,11 @@ The arm's links are also kept clear of the held object (its simplified hull, les
 Hausdorff bound, so the test is conservative): a motion whose joint path brings a link
 into the object is refused with ``arm-collision``.
 
-What it does not know yet: the free motion between two segments (the exporter follows
-it, and may still refuse it).
+Before a plan is returned, :meth:`ArmReach.plan_why_not` follows it whole, free motions
+included, as the exporter will: the open hand's retreat and approach in small Cartesian
+steps, and where one branch cannot go on, a joint-space transit onto another, checked
+against the table and the resting object (:mod:`pivotplan.robots.transit`). A plan that
+fails there sends the search on to another chain of placements.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from ..robots import Arm
 from ..robots import arm as arm_named
 from ..robots.follow import JUMP_RAD, follow_poses, lowest_link, object_clearance
 from ..robots.reach_map import ReachMap
+from ..robots.transit import joint_move, joint_move_collision
 from ..robots.ur_ik import ur_follow_many, ur_ik_batch
 
 __all__ = ["ArmReach", "base_pose"]
@@ -135,6 +139,50 @@ class ArmReach:
         allowed = reachable_configurations(model.placements, model.grasps, model.collision_free.shape[1], m)
         self.reach_map, self.spot = m, np.asarray(xy, dtype=float)
         return m, allowed
+
+    def plan_why_not(self, plan) -> tuple[int, str] | None:
+        """Whether the arm can execute a whole solved ``plan`` (a :class:`Plan`): ``(the first
+        waypoint it cannot follow, why)``, or None.
+
+        The follower of the exporter (one branch, or a checked joint-space transit in the
+        middle of a free motion), with the transits sampled as the exporter does by default
+        (half the joint speed limits at 125 Hz), and the links at every free waypoint kept
+        clear of the resting object.
+        """
+        wps = plan.waypoints
+        T_wg, T_wo = plan.gripper_poses(), plan.object_poses()
+        T_bf = self.T_base_world @ T_wg @ self.T_gripper_flange
+        held = np.array(plan.arrives_held())
+        modes = [w.mode for w in wps]
+        transit = np.array([k > 0 and modes[k - 1] == "free" and modes[k] == "free" for k in range(len(wps))])
+        step = 0.5 * self.arm.qd_max / 125.0
+        T_fg = np.linalg.inv(self.T_gripper_flange)
+
+        def check(q_a: np.ndarray, q_b: np.ndarray, k: int) -> str | None:
+            return joint_move_collision(
+                self.arm,
+                joint_move(q_a, q_b, step),
+                self.T_world_base,
+                T_fg,
+                hand_corners=plan.open_hand_corners(k),
+                T_world_object=T_wo[k],
+                object_points=self.object_points,
+            )
+
+        res = follow_poses(
+            self.arm, T_bf, self.T_world_base, fine=~held, transit=transit, transit_check=check
+        )
+        cannot = f"the {self.arm.name} cannot execute the plan"
+        if not res.ok or res.q is None:
+            return max(res.index, 0), f"{cannot}: {res.rule}: {res.message}"
+        free = np.flatnonzero(~held)
+        if self.object_points is not None and len(free):
+            gap = object_clearance(self.arm, res.q[free], self.T_world_base, T_wo[free], self.object_points)
+            bad = np.flatnonzero(gap - self.object_margin < 0)
+            if len(bad):
+                k = int(free[bad[0]])
+                return k, f"{cannot}: arm-collision: a link of the arm meets the object"
+        return None
 
     def plan_settings(self) -> dict:
         """What a plan file records of the arm (extra ``settings`` fields): name and base."""

@@ -15,6 +15,7 @@ held with the same grasp.
 from __future__ import annotations
 
 import enum
+import itertools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +24,7 @@ from typing import cast
 import numpy as np
 
 from ..errors import PivotplanError
+from ..geometry.rotations import matrix_from_quaternion
 from .modes import HELD_MODES, MODES
 
 __all__ = [
@@ -245,6 +247,30 @@ class Plan:
             for k, w in enumerate(wps)
         ]
 
+    def gripper_poses(self) -> np.ndarray:
+        """``T_world_gripper`` of every waypoint, ``(n, 4, 4)``."""
+        return _poses([w.gripper_pos for w in self.waypoints], [w.gripper_quat_wxyz for w in self.waypoints])
+
+    def object_poses(self) -> np.ndarray:
+        """``T_world_object`` of every waypoint, ``(n, 4, 4)``."""
+        return _poses([w.object_pos for w in self.waypoints], [w.object_quat_wxyz for w in self.waypoints])
+
+    def open_hand_corners(self, k: int) -> np.ndarray | None:
+        """The open hand's boxes on the free motion into waypoint ``k``, as their corners in
+        the gripper frame, ``(8 b, 3)`` (``itertools.product((-1, 1), repeat=3)`` order per
+        box), or None: as wide as the grasp the hand left, else the one it goes to."""
+        wps = self.waypoints
+        gid = next((w.grasp for w in reversed(wps[:k]) if w.grasp is not None), None) or next(
+            (w.grasp for w in wps[k:] if w.grasp is not None), None
+        )
+        boxes = list(self.grasps[gid].gripper_boxes or []) if gid is not None and gid in self.grasps else []
+        if not boxes:
+            return None
+        c = np.array([b["center"] for b in boxes], dtype=float)
+        h = np.array([b["half_extents"] for b in boxes], dtype=float)
+        signs = np.array(list(itertools.product((-1, 1), repeat=3)), dtype=float)
+        return (c[:, None, :] + signs[None] * h[:, None, :]).reshape(-1, 3)
+
     def held_segments(self) -> list[tuple[int, int, str]]:
         """Runs of held waypoints with one grasp, as ``(first, last, grasp)`` (inclusive indices).
 
@@ -396,3 +422,13 @@ def load_plan_mesh(plan: Plan, cache: dict | None = None) -> tuple[np.ndarray, n
     V = np.asarray(mesh.vertices) @ T[:3, :3].T + T[:3, 3]
     cache[key] = (V, np.asarray(mesh.faces))
     return cache[key]
+
+
+def _poses(pos: list, quat_wxyz: list) -> np.ndarray:
+    """Poses ``(n, 4, 4)`` of positions ``(n, 3)`` and unit quaternions ``(n, 4)``."""
+    T = np.zeros((len(pos), 4, 4))
+    if len(pos):
+        T[:, :3, :3] = matrix_from_quaternion(np.asarray(quat_wxyz, dtype=float))
+        T[:, :3, 3] = np.asarray(pos, dtype=float)
+    T[:, 3, 3] = 1.0
+    return T

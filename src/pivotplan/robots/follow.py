@@ -38,9 +38,12 @@ import numpy as np
 from ..geometry.distance import segments_to_convex_hull_distance
 from ..geometry.rotations import matrix_from_quaternion, quaternion_from_matrix, quaternion_slerp
 from .arms import Arm
-from .batch_ik import numeric_ik_batch, track_poses
+from .batch_ik import track_poses
 from .ik import ik_solutions, solve_ik
+from .joints import travel_time
 from .kinematics import capsule_segments
+from .numeric_ik import NumericIKOptions
+from .ur_ik import ur_follow_many
 
 __all__ = [
     "JUMP_RAD",
@@ -140,36 +143,52 @@ def follow_poses(
 
 
 def _follow_chains(arm, T_bf, T_wb, fine, clearance, starts, cuts, transit_check) -> FollowResult:
-    """Step 5: chains split at the transit poses ``cuts``, each from every IK solution at
-    its first pose that the joint-space move into it may reach (``transit_check``)."""
+    """Step 5: chains split at the transit poses ``cuts``; each chain goes on from the one
+    before on the same branch where it can, else from the IK solutions at its first pose
+    in order of travel time, the first that the joint-space move may reach
+    (``transit_check``) and that follows the whole chain."""
     bounds = [0, *cuts, len(T_bf)]
     parts, changes = [], []
     q_end: np.ndarray | None = None
     for a, b in itertools.pairwise(bounds):
-        first = starts if a == 0 else None
-        if q_end is not None:
+        if q_end is None:
+            res = _follow_one(arm, T_bf[a:b], T_wb, fine[a:b], clearance, starts)
+        else:
             cont = _follow_one(arm, T_bf[a - 1 : b], T_wb, fine[a - 1 : b], clearance, q_end[None])
             if cont.ok and cont.q is not None:  # the Cartesian move on the same branch goes
                 parts.append(cont.q[1:])
                 q_end = cont.q[-1]
                 continue
-            cands = ik_solutions(arm, T_bf[a], q_end)
-            if arm.kinematics != "ur-dh":
-                cands = _with_wrist_starts(arm, T_bf[a], cands)
-            why = [transit_check(q_end, c, a) if transit_check is not None else None for c in cands]
-            first = np.array([c for c, w in zip(cands, why, strict=True) if w is None]).reshape(
-                -1, arm.n_joints
-            )
-            if not len(first) and len(cands):
-                return FollowResult(None, a, "arm-collision", str(next(w for w in why if w)))
-        res = _follow_one(arm, T_bf[a:b], T_wb, fine[a:b], clearance, first)
+            res = _transit_into(arm, T_bf[a:b], T_wb, fine[a:b], clearance, q_end, a, transit_check)
+            changes.append(a)
         if not res.ok or res.q is None:
             return FollowResult(None, a + max(res.index, 0), res.rule, res.message)
-        if a:
-            changes.append(a)
         parts.append(res.q)
         q_end = res.q[-1]
     return FollowResult(np.vstack(parts), branch_changes=tuple(changes))
+
+
+def _transit_into(arm, T_chain, T_wb, fine, clearance, q_end, a, transit_check) -> FollowResult:
+    """The chain from the first IK solution at its first pose (by travel time from
+    ``q_end``) that the joint-space move may reach and that follows it all."""
+    if arm.kinematics == "ur-dh":
+        cands = ik_solutions(arm, T_chain[0], q_end)
+    else:
+        cands = _numeric_starts(arm, T_chain[0])
+        cands = cands[np.argsort(travel_time(q_end, cands, arm.qd_max), kind="stable")]
+    furthest = FollowResult(None, 0, "unreachable", "the arm cannot reach the pose after the transit")
+    for c in cands:
+        why = transit_check(q_end, c, a) if transit_check is not None else None
+        if why:
+            if furthest.index <= 0:
+                furthest = FollowResult(None, 0, "arm-collision", why)
+            continue
+        res = _follow_one(arm, T_chain, T_wb, fine, clearance, c[None])
+        if res.ok:
+            return res
+        if res.index > furthest.index:
+            furthest = res
+    return furthest
 
 
 def _follow_one(arm, T_bf, T_world_base, fine, table_clearance, starts) -> FollowResult:
@@ -179,25 +198,12 @@ def _follow_one(arm, T_bf, T_world_base, fine, table_clearance, starts) -> Follo
         starts = _numeric_starts(arm, T_bf[0]) if numeric else ik_solutions(arm, T_bf[0], arm.q_home)
     if not len(starts):
         return FollowResult(None, 0, "unreachable", "the arm cannot reach the first pose")
-    if numeric:
-        return _follow_lockstep(
-            arm, T_bf, T_world_base, np.asarray(starts, dtype=float), fine, table_clearance
-        )
-    best: np.ndarray | None = None
-    best_cost = math.inf
-    furthest = FollowResult(None, -1, "unreachable", "no IK solution at the first pose")
-    for q0 in starts:
-        res = _follow(arm, T_bf, T_world_base, np.asarray(q0, dtype=float), fine, table_clearance)
-        if res.q is not None:
-            cost = float(np.abs(np.diff(res.q, axis=0)).sum())
-            if cost < best_cost:
-                best, best_cost = res.q, cost
-        elif res.index > furthest.index:
-            furthest = res
-    return FollowResult(best) if best is not None else furthest
+    return _follow_lockstep(arm, T_bf, T_world_base, np.asarray(starts, dtype=float), fine, table_clearance)
 
 
 def _follow(arm, T_bf, T_wb, q0, fine, clearance) -> FollowResult:
+    """One start followed pose after pose by :func:`~pivotplan.robots.solve_ik`: the
+    reference that :func:`_follow_lockstep` is tested against."""
     qs = np.empty((len(T_bf), arm.n_joints))
     q = q0
     for k in range(len(T_bf)):
@@ -247,63 +253,74 @@ def _numeric_starts(arm: Arm, T0: np.ndarray, *, random: int = 8) -> np.ndarray:
     return np.array(out)
 
 
-def _with_wrist_starts(arm: Arm, T0: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    """``starts (k, n)`` and the solutions at ``T0`` from the home pose with the last joint
-    at 10, 30, 50, 70 and 90 % of its range (distinct ones only)."""
-    seeds = np.repeat(arm.q_home[None], 5, axis=0)
-    seeds[:, -1] = arm.q_min[-1] + np.array([0.1, 0.3, 0.5, 0.7, 0.9]) * (arm.q_max[-1] - arm.q_min[-1])
-    res = numeric_ik_batch(arm, np.repeat(T0[None], 5, axis=0), seeds, position_tol=1e-6, rotation_tol=1e-5)
-    out = list(np.reshape(starts, (-1, arm.n_joints)))
-    for q in res.q[res.ok]:
-        if all(np.max(np.abs(q - o)) > 1e-3 for o in out):
-            out.append(q)
-    return np.array(out).reshape(-1, arm.n_joints)
-
-
-def _follow_lockstep(arm, T_bf, T_wb, starts, fine, clearance) -> FollowResult:
-    """:func:`_follow` of every start for a numerical arm: each start tracked through the
-    poses (and the ``fine`` steps between them) by the compiled tracker; of those that
-    reach the last pose with every link above the table, the least joint motion wins."""
+def _expand(T_bf: np.ndarray, fine: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The poses with the ``fine`` steps between them: targets ``(t, 4, 4)``, the pose each
+    target leads to ``(t,)``, and the target that is each pose ``(n,)``."""
     targets, owner = [T_bf[0]], [0]
     for i in range(1, len(T_bf)):
         steps = _steps(T_bf[i - 1], T_bf[i]) if fine[i] else 1
-        for j in range(1, steps + 1):
-            targets.append(T_bf[i] if j == steps else interpolate_pose(T_bf[i - 1], T_bf[i], j / steps))
-            owner.append(i)
-    T_all, idx = np.array(targets), np.array(owner)
-    last = np.r_[np.flatnonzero(np.diff(idx)), len(idx) - 1]  # the target that is each pose
+        if steps > 1:
+            targets.extend(interpolate_poses(T_bf[i - 1], T_bf[i], np.arange(1, steps) / steps))
+            owner.extend([i] * (steps - 1))
+        targets.append(T_bf[i])
+        owner.append(i)
+    idx = np.array(owner)
+    return np.array(targets), idx, np.r_[np.flatnonzero(np.diff(idx)), len(idx) - 1]
+
+
+def _follow_lockstep(arm, T_bf, T_wb, starts, fine, clearance) -> FollowResult:
+    """:func:`_follow` of every start at once: the poses and their ``fine`` steps followed
+    by the vectorised closed form (UR arms: ``ur_follow_many``) or, for a numerical arm,
+    by the compiled tracker from each start; of the starts that reach the last pose with
+    every link above the table, the least joint motion wins."""
+    T_all, idx, last = _expand(T_bf, fine)
+    starts = np.asarray(starts, dtype=float).reshape(-1, arm.n_joints)
+    if arm.kinematics == "ur-dh":
+        q_all, reached_all = ur_follow_many(arm, T_all, starts, max_step=JUMP_RAD)
+        runs = [(q_all[k, : reached_all[k]], int(reached_all[k])) for k in range(len(starts))]
+    else:
+        runs = []
+        for q0 in starts:
+            q, reached, _ = track_poses(arm, T_all, q0, jump=JUMP_RAD)
+            runs.append((q, reached))
     best: np.ndarray | None = None
     best_cost = math.inf
     furthest = FollowResult(None, -1, "unreachable", "no IK solution at the first pose")
-    for q0 in starts:
-        q, reached, _ = track_poses(arm, T_all, q0, jump=JUMP_RAD)
+    stop: tuple | None = None  # where the furthest start stopped: its reason is worked out once
+    for q0, (q, reached) in zip(starts, runs, strict=True):
         if reached < len(T_all):
             i = int(idx[reached])
             if i > furthest.index:
-                furthest = _why_stopped(arm, T_all[reached], q[reached - 1] if reached else q0, i)
+                furthest = FollowResult(None, i, "unreachable", "")
+                stop = (T_all[reached], q[reached - 1] if reached else q0, i)
             continue
         qs = q[last]
         low = lowest_link(arm, qs, T_wb)
         if np.any(low < clearance):
             i = int(np.argmax(low < clearance))
             if i > furthest.index:
-                furthest = FollowResult(
-                    None,
-                    i,
-                    "arm-collision",
-                    f"a link of the arm reaches {-float(low[i]) * 1000:.1f} mm below the table",
-                )
+                stop = None
+                below = f"a link of the arm reaches {-float(low[i]) * 1000:.1f} mm below the table"
+                furthest = FollowResult(None, i, "arm-collision", below)
             continue
         cost = float(np.abs(np.diff(qs, axis=0)).sum())
         if cost < best_cost:
             best, best_cost = qs, cost
-    return FollowResult(best) if best is not None else furthest
+    if best is not None:
+        return FollowResult(best)
+    if stop is not None and furthest.message == "":
+        return _why_stopped(arm, *stop)
+    return furthest
+
+
+_REASON_IK = NumericIKOptions(restarts=2)
 
 
 def _why_stopped(arm, T, q_prev, i) -> FollowResult:
     """The reason the last candidates stop at pose ``i``: the general solver's answer from
-    the pose before (unreachable, joint-limit), or the jump of the nearest solution."""
-    res = solve_ik(arm, T, q_prev)
+    the pose before (unreachable, joint-limit), or the jump of the nearest solution (two
+    restarts of the numerical solver: the reason, not a new path, is asked for)."""
+    res = solve_ik(arm, T, q_prev, options=_REASON_IK)
     if not res.ok or res.q is None:
         return FollowResult(None, i, res.reason or "unreachable", res.message)
     j_all = np.abs(res.q - q_prev)
