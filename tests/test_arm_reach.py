@@ -171,9 +171,11 @@ def test_the_map_never_drops_a_configuration_the_arm_reaches_at_a_swept_turn(box
             assert ctx.graph.usable[v, g, k], (v, g, k)
 
 
-def test_arm_aware_sampler_draws_ends_the_arm_reaches(box_model):
+def test_arm_aware_sampler_draws_ends_the_arm_reaches(box_model, tmp_path_factory):
     m = box_model
-    ctx = PlanningContext(m, PlannerSettings(robot="ur5e"), reach_cache=None)
+    ctx = PlanningContext(
+        m, PlannerSettings(robot="ur5e"), reach_cache=tmp_path_factory.getbasetemp() / "reach"
+    )
     probs = sample_problems(m, 4, tilt_limit_deg=60, rng=np.random.default_rng(2), arm=ctx.reach)
     for p in probs:
         for st in (p.initial, p.final):
@@ -249,3 +251,25 @@ def test_the_vectorised_follower_agrees_with_solving_pose_after_pose(name):
     assert res.ok
     ref = _follow(a, T_bf, a.T_world_base, res.q[0], fine, 0.0)
     assert ref.ok and np.abs(ref.q - res.q).max() < (1e-9 if name == "ur5e" else 1e-4)
+
+
+@pytest.mark.parametrize("name", ["ur5e", "panda"])
+def test_every_arm_aware_plan_exports_and_passes_the_checker(box_model, name, tmp_path_factory):
+    # The planner follows the whole plan as the exporter will: what it returns, the
+    # exporter does not refuse, and the trajectory passes the independent checker.
+    from pivotplan.execute.export import export_trajectory
+    from pivotplan.judges.trajectory import check_trajectory
+
+    m = box_model
+    ctx = PlanningContext(
+        m, PlannerSettings(robot=name), reach_cache=tmp_path_factory.getbasetemp() / "reach"
+    )
+    probs = sample_problems(m, 4, tilt_limit_deg=60, rng=np.random.default_rng(5), arm=ctx.reach)
+    solved = [p for p in (plan(m, pr, context=ctx) for pr in probs) if p.solved]
+    assert solved, "no arm-aware plan among 4 problems"
+    for p in solved:
+        traj = export_trajectory(
+            p, arm(name), HAND.flange_to_gripper(), object_size=m.mesh.diagonal, object_points=m.mesh.vertices
+        )
+        report = check_trajectory(traj, p)
+        assert report.ok, [v.message for v in report.violations[:3]]
