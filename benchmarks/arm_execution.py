@@ -103,6 +103,18 @@ def _plan_and_export(
             t_plan = time.perf_counter()
             p = plan(model, prob, context=ctx)
             t_plan = time.perf_counter() - t_plan
+            planner_arm = ctx.reach.arm.name if ctx.reach is not None else "none"
+            rows.append(
+                {
+                    "object": name,
+                    "gripper": gripper_name,
+                    "tilt": tilt,
+                    "problem": prob.id,
+                    "planned_for": planner_arm,
+                    "solved": bool(p.solved),
+                    "plan_ms_all": t_plan * 1e3,
+                }
+            )
             if not p.solved:
                 continue
             T_world_gripper = np.array(
@@ -193,7 +205,8 @@ def main() -> None:
                 f"  {job[1]} / {job[2]}: {len(part)} exports ({time.perf_counter() - t_start:.0f} s)",
                 flush=True,
             )
-    refused_objects = [r for r in rows if "arm" not in r]
+    refused_objects = [r for r in rows if "refused" in r and "arm" not in r]
+    problems = [r for r in rows if "planned_for" in r]
     rows = [r for r in rows if "arm" in r]
     print(
         f"{len(jobs)} {args.family} object/gripper pairs ({len(refused_objects)} refused by prepare), "
@@ -236,6 +249,20 @@ def main() -> None:
             )
             + " |"
         )
+    print()
+    print("Planning, every problem (solved or not), per arm the planner planned for:")
+    print()
+    print("| planned for | tilt | problems | solved | planning ms median / p95 |")
+    print("|---|---|---|---|---|")
+    for who in sorted({r["planned_for"] for r in problems}):
+        for t in [*tilts, None]:
+            sel = [r for r in problems if r["planned_for"] == who and t in (None, r["tilt"])]
+            ms = [r["plan_ms_all"] for r in sel]
+            label = "all" if t is None else f"{t:g}"
+            print(
+                f"| {who} | {label} | {len(sel)} | {sum(r['solved'] for r in sel)} | "
+                f"{_pct(ms, 50):.1f} / {_pct(ms, 95):.1f} |"
+            )
     bad = [r for r in rows if r.get("check") is False]
     print()
     print(f"Trajectories that fail the checker: {len(bad)}")
