@@ -186,6 +186,12 @@ def test_the_cli_exports_and_checks(box_plan, tmp_path, capsys):
     assert "did you mean 'ur5e'" in capsys.readouterr().err
     assert main(["export", str(path), "--robot", "ur5e", "--out", str(out)]) == 2  # not the plan's gripper
     assert "another gripper" in capsys.readouterr().err
+    # The CSV table is for drivers: `check` says to check the JSON instead.
+    table = tmp_path / "traj.csv"
+    assert main(["export", str(path), "--robot", "ur5e", "--gripper", "robotiq-2f85", "--out", str(table)]) == 0
+    capsys.readouterr()
+    assert main(["check", str(table)]) == 2
+    assert "check the .json trajectory" in capsys.readouterr().out
 
 
 def test_malformed_trajectory_files_are_one_line_errors(tmp_path):

@@ -33,6 +33,19 @@ def cmd_check(args) -> int:
     bar = ItemBar(len(files), "checking", "plan", enabled=not args.json)
     for k, f in enumerate(files):
         bar.update(k)
+        if f.suffix.lower() == ".csv":
+            summary["unreadable"] += 1
+            worst = EXIT_INPUT
+            why = (
+                "a .csv trajectory is the flat table for a driver, without the arm, base and plan it "
+                "was made for: check the .json trajectory (pivotplan export PLAN --out traj.json)"
+            )
+            say(
+                json.dumps({"plan": str(f), "status": "unreadable", "reason": why})
+                if args.json
+                else f"{f}: {why}"
+            )
+            continue
         if is_trajectory_file(f):
             outcome, code = check_trajectory_file(args, f)
             summary[outcome] += 1
