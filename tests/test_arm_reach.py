@@ -273,3 +273,21 @@ def test_every_arm_aware_plan_exports_and_passes_the_checker(box_model, name, tm
         )
         report = check_trajectory(traj, p)
         assert report.ok, [v.message for v in report.violations[:3]]
+
+
+def test_prepare_with_a_robot_says_what_the_arm_reaches(tmp_path, capsys):
+    import json as _json
+
+    from pivotplan.cli.main import main
+
+    mesh = tmp_path / "box.stl"
+    trimesh.creation.box(extents=[0.08, 0.05, 0.03]).export(mesh)
+    args = ["prepare", str(mesh), "--gripper", "robotiq-2f85", "--json"]
+    assert main([*args, "--robot", "ur5e"]) == 0
+    near = _json.loads(capsys.readouterr().out)["arm_reach"]
+    assert 0 < near["reached"] <= near["usable"] and near["robot"] == "ur5e"
+    assert main([*args, "--robot", "ur5e", "--robot-base", "3,0,0"]) == 0
+    far = _json.loads(capsys.readouterr().out)["arm_reach"]
+    assert far["reached"] == 0 and far["usable"] == near["usable"]
+    assert main([*args, "--robot", "ur6"]) == 2
+    assert "did you mean 'ur5e'" in capsys.readouterr().err

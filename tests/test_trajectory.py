@@ -188,7 +188,8 @@ def test_the_cli_exports_and_checks(box_plan, tmp_path, capsys):
     assert "another gripper" in capsys.readouterr().err
     # The CSV table is for drivers: `check` says to check the JSON instead.
     table = tmp_path / "traj.csv"
-    assert main(["export", str(path), "--robot", "ur5e", "--gripper", "robotiq-2f85", "--out", str(table)]) == 0
+    to_csv = ["export", str(path), "--robot", "ur5e", "--gripper", "robotiq-2f85", "--out", str(table)]
+    assert main(to_csv) == 0
     capsys.readouterr()
     assert main(["check", str(table)]) == 2
     assert "check the .json trajectory" in capsys.readouterr().out

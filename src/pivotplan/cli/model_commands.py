@@ -11,7 +11,7 @@ import numpy as np
 
 from .._text import length_text
 from ..errors import SettingsError
-from .options import EXIT_INPUT, EXIT_OK, gripper_from_arg, object_options
+from .options import EXIT_INPUT, EXIT_OK, gripper_from_arg, object_options, robot_options
 from .progress import Bar
 
 
@@ -129,11 +129,39 @@ def cmd_prepare(args) -> int:
     t = time.perf_counter()
     report = load_model(args, progress=not args.json)
     seconds = time.perf_counter() - t
+    reach = _arm_reach(report.model, args) if args.robot else None
     if args.json:
-        print(json.dumps(_json_summary(report, seconds)))
+        print(json.dumps({**_json_summary(report, seconds), **({"arm_reach": reach} if reach else {})}))
     else:
-        print("\n".join(_summary_lines(report, seconds)))
+        lines = _summary_lines(report, seconds)
+        if reach:
+            lines.append(
+                f"arm         the {reach['robot']} from its base at {reach['robot_base'][:3]} reaches "
+                f"{reach['reached']:,} of {reach['usable']:,} usable placement-grasp-angle configurations "
+                f"({reach['reached'] / max(reach['usable'], 1):.0%}, at some turn about the vertical); "
+                f"grasps usable at some placement: {reach['grasps_reached']} of {reach['grasps_usable']} "
+                f"(reach map {reach['map_seconds']:.1f} s)"
+            )
+        print("\n".join(lines))
     return EXIT_OK
+
+
+def _arm_reach(model, args) -> dict:
+    """What the arm's reach map keeps of the model (``prepare --robot``)."""
+    from ..planning.planner import PlannerSettings, PlanningContext
+
+    t = time.perf_counter()
+    ctx = PlanningContext(model, PlannerSettings(robot=args.robot, robot_base=args.robot_base))
+    assert ctx.reach is not None  # a robot was given
+    usable, kept = model.graph.usable, ctx.graph.usable
+    return {
+        **ctx.reach.plan_settings(),
+        "usable": int(usable.sum()),
+        "reached": int(kept.sum()),
+        "grasps_usable": int(usable.any(axis=(0, 2)).sum()),
+        "grasps_reached": int(kept.any(axis=(0, 2)).sum()),
+        "map_seconds": time.perf_counter() - t,
+    }
 
 
 def cmd_info(args) -> int:
@@ -192,6 +220,10 @@ def add_prepare(sub) -> None:
     p = sub.add_parser("prepare", help="compute (or load) the object model and print a summary")
     object_options(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    robot_options(
+        p,
+        robot_help="also say which configurations this arm (ur5e or panda) reaches from its base",
+    )
     p.set_defaults(func=cmd_prepare)
 
 
