@@ -291,3 +291,18 @@ def test_prepare_with_a_robot_says_what_the_arm_reaches(tmp_path, capsys):
     assert far["reached"] == 0 and far["usable"] == near["usable"]
     assert main([*args, "--robot", "ur6"]) == 2
     assert "did you mean 'ur5e'" in capsys.readouterr().err
+
+
+def test_a_slow_tracker_warm_up_says_so(monkeypatch):
+    # A fresh install compiles the tracker (about 10 s): the command line is told after 1 s.
+    import time as _time
+
+    import pivotplan.robots.batch_ik as bik
+
+    monkeypatch.setattr(bik, "_WARM", False)
+    monkeypatch.setattr(bik, "track_poses", lambda *a, **k: _time.sleep(1.3))
+    said = []
+    bik.warm_up_tracker(lambda: said.append(True))
+    assert said == [True] and bik._WARM
+    bik.warm_up_tracker(lambda: said.append(True))  # once only
+    assert said == [True]

@@ -24,7 +24,7 @@ from .options import (
     robot_options,
     tilt_deg,
 )
-from .progress import ItemBar, say, warm_planner
+from .progress import ItemBar, say, warm_arm, warm_planner
 
 if TYPE_CHECKING:
     from ..plans.planfile import Plan
@@ -41,6 +41,8 @@ def cmd_problems(args) -> int:
     arm = None
     if args.robot is not None:
         from ..planning.planner import PlannerSettings, PlanningContext
+
+        warm_arm(args.robot)
 
         arm = PlanningContext(
             report.model, PlannerSettings(robot=args.robot, robot_base=args.robot_base)
@@ -78,6 +80,7 @@ def cmd_plan(args) -> int:
     model = report.model
     settings = planner_settings(args)
     warm_planner()
+    warm_arm(settings.robot)
     ctx = PlanningContext(model, settings)
     problems = _given_problems(args, model, ctx)
     out_dir = Path(args.out_dir) if args.out_dir else None

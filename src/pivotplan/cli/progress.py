@@ -64,6 +64,27 @@ def say(text: str) -> None:
     tqdm.write(text, file=sys.stdout)
 
 
+def warm_arm(robot: str | None) -> None:
+    """Load the compiled path tracker of a numerical arm (the Panda), saying so on stderr
+    when it must be compiled; nothing for a UR arm (closed form) or none."""
+    if robot is None:
+        return
+    from ..robots import arm
+    from ..robots.batch_ik import warm_up_tracker
+
+    if arm(robot).kinematics == "ur-dh":
+        return
+
+    def notice() -> None:
+        print(
+            "compiling the arm's path tracker once (about 10 s; later runs reuse it) ...",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    warm_up_tracker(notice)
+
+
 def warm_planner() -> None:
     """Load the planner's compiled kernels, saying so on stderr when they must be compiled."""
     from ..planning.context import warm_up

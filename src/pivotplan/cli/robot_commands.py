@@ -13,6 +13,7 @@ import numpy as np
 from ..errors import SettingsError
 from ..planning.reach import base_pose as base_transform
 from .options import EXIT_FAILED, EXIT_INPUT, EXIT_OK, arm_options, gripper_from_arg, positive
+from .progress import warm_arm
 
 #: The replay's pressing force while rolling, in object weights, and the density it assumes.
 PRESS_WEIGHTS = 0.5
@@ -74,6 +75,7 @@ def plan_trajectory(
     if not name:
         raise SettingsError(f"{plan_path} was planned without an arm: give --robot ur5e or --robot panda")
     arm = arm_named(name)
+    warm_arm(arm.name)
     if base is None and plan.settings.get("robot") == arm.name and plan.settings.get("robot_base"):
         base = tuple(float(v) for v in plan.settings["robot_base"])
     hand = plan_gripper(plan, gripper)

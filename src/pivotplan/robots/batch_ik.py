@@ -23,7 +23,7 @@ import numpy as np
 from .arms import Arm
 from .kinematics import _jacobian_from_frames, dh_terms, link_frames, pose_error
 
-__all__ = ["BatchIKResult", "numeric_ik_batch", "track_poses"]
+__all__ = ["BatchIKResult", "numeric_ik_batch", "track_poses", "warm_up_tracker"]
 
 #: Iterations without a 0.1 % drop of a target's squared error that end its search.
 _PATIENCE = 8
@@ -178,3 +178,30 @@ def track_poses(
         int(max_iterations), float(position_tol), float(rotation_tol), float(max_step), float(jump), 1e-6,
     )  # fmt: skip
     return q[:reached], int(reached), bool(jumped)
+
+
+_WARM = False
+
+
+def warm_up_tracker(notice=None) -> None:
+    """Load (or compile) the tracker's kernel once. ``notice()`` is called if that takes more
+    than a second: numba compiles it on a fresh install (about 11 s; later runs load it from
+    numba's cache in well under a second), so a command line can say so instead of going
+    silent."""
+    global _WARM
+    if _WARM:
+        return
+    import threading
+
+    from .arms import PANDA
+
+    timer = threading.Timer(1.0, notice) if notice is not None else None
+    if timer is not None:
+        timer.daemon = True
+        timer.start()
+    try:
+        track_poses(PANDA, np.eye(4)[None], PANDA.q_home, jump=1.0, max_iterations=1)
+    finally:
+        if timer is not None:
+            timer.cancel()
+    _WARM = True
