@@ -306,3 +306,29 @@ def test_a_slow_tracker_warm_up_says_so(monkeypatch):
     assert said == [True] and bik._WARM
     bik.warm_up_tracker(lambda: said.append(True))  # once only
     assert said == [True]
+
+
+def test_a_transit_through_the_object_is_lifted_over_it():
+    # The open hand moves from one side of a 10 cm tall block to the other, 5 cm over the
+    # table: straight in joint space it sweeps through the block; lifted, it clears it.
+    from pivotplan.robots.transit import LIFT_GAP, joint_move, joint_move_collision, transit_path
+
+    a = arm("ur5e")
+    T_fg = HAND.flange_to_gripper()
+    T_gf = np.linalg.inv(T_fg)
+    hand = 0.01 * CUBE  # a 2 cm hand around the gripper origin
+    block = np.array([0.03, 0.03, 0.05]) * CUBE + [0.0, 0.0, 0.05]  # 6 x 6 x 10 cm on the table
+    q = []
+    for x in (-0.12, 0.12):
+        T_bf = np.linalg.inv(a.T_world_base) @ _down(x, 0.0, 0.05) @ T_gf
+        q.append(solve_ik(a, T_bf, a.q_home).q)
+    step = 0.5 * a.qd_max / 125.0
+    kw = {"hand_corners": hand, "T_world_object": np.eye(4), "object_points": block}
+    straight = joint_move(q[0], q[1], step)
+    assert "through the object" in joint_move_collision(a, straight, a.T_world_base, T_fg, **kw)
+    path = transit_path(a, a.T_world_base, T_fg, q[0], q[1], step=step, rise_step=0.002, **kw)
+    assert not isinstance(path, str), path
+    assert np.allclose(path[-1], q[1]) and joint_move_collision(a, path, a.T_world_base, T_fg, **kw) is None
+    z = (a.T_world_base @ fk(a, path) @ T_fg)[:, 2, 3]
+    assert z.max() >= 0.10 + LIFT_GAP - 0.01 - 1e-6  # the hand's lowest corner over the top
+    assert np.all(np.abs(np.diff(np.vstack([q[0], path]), axis=0)) <= step + 1e-9)  # within the speeds

@@ -52,7 +52,7 @@ from ..plans.trajectory import RobotInfo, Trajectory
 from ..robots import Arm, fk, solve_ik
 from ..robots.batch_ik import track_poses
 from ..robots.follow import JUMP_RAD, follow_poses, interpolate_poses, lowest_link, object_clearance
-from ..robots.transit import joint_move, joint_move_collision
+from ..robots.transit import transit_path
 from ..robots.ur_ik import ur_follow
 from .timing import MotionSpeeds, segment_duration
 
@@ -161,18 +161,32 @@ def export_trajectory(
     T_bf = to_flange @ T_wg @ from_gripper  # (n, 4, 4) flange targets in the base frame
     held = plan.arrives_held()
     modes = [w.mode for w in plan.waypoints]
-    transit = np.array([k > 0 and modes[k - 1] == "free" and modes[k] == "free" for k in range(len(modes))])
+    transit_mask = np.array(
+        [k > 0 and modes[k - 1] == "free" and modes[k] == "free" for k in range(len(modes))]
+    )
     if object_points is not None:  # the hull's vertices are all the tests need
         pts = np.asarray(object_points, dtype=float)
         object_points = pts[ConvexHull(pts).vertices]
     scene = _Scene(arm, T_wb, T_fg, plan, object_points, s)
 
-    def transit_check(q_a: np.ndarray, q_b: np.ndarray, k: int) -> str | None:
-        try:
-            _joint_move(scene, q_a, q_b, plan.open_hand_corners(k), k)
-        except ExportError as exc:
-            return exc.detail
-        return None
+    dt = 1.0 / s.rate_hz
+    step = s.joint_speed_fraction * arm.qd_max * dt
+    rise = s.speeds.translation_speed_sizes * object_size * dt  # the free motions' speed
+
+    def transit(q_a: np.ndarray, q_b: np.ndarray, k: int) -> np.ndarray | str:
+        return transit_path(
+            arm,
+            T_wb,
+            T_fg,
+            q_a,
+            q_b,
+            step=step,
+            rise_step=rise,
+            hand_corners=plan.open_hand_corners(k),
+            T_world_object=scene.object_pose(k),
+            object_points=scene.object_points,
+            clearance=s.table_clearance,
+        )
 
     follow = follow_poses(
         arm,
@@ -180,8 +194,8 @@ def export_trajectory(
         T_wb,
         fine=~np.array(held),
         table_clearance=s.table_clearance,
-        transit=transit,
-        transit_check=transit_check,
+        transit=transit_mask,
+        transit_path=transit,
     )
     if not follow.ok:
         raise ExportError(max(follow.index, 0), follow.rule, follow.message)
@@ -193,7 +207,7 @@ def export_trajectory(
         from_gripper,
         T_wg,
         follow.q,
-        set(follow.branch_changes),
+        (set(follow.branch_changes), transit),
         object_size,
         plan_file,
         plan_sha256,
@@ -244,29 +258,10 @@ class _Scene:
             )
 
 
-def _joint_move(scene: _Scene, q_a: np.ndarray, q_b: np.ndarray, corners, k: int) -> np.ndarray:
-    """Samples of a straight joint-space move from ``q_a`` to ``q_b`` (excluding ``q_a``),
-    within the joint speeds, checked for the hand and the links against the table and the
-    object (:func:`~pivotplan.robots.transit.joint_move_collision`), ``(m, j)``."""
-    arm, s = scene.arm, scene.s
-    qs = joint_move(q_a, q_b, s.joint_speed_fraction * arm.qd_max / s.rate_hz)
-    why = joint_move_collision(
-        arm,
-        qs,
-        scene.T_wb,
-        scene.T_fg,
-        hand_corners=corners,
-        T_world_object=scene.object_pose(k),
-        object_points=scene.object_points,
-        clearance=s.table_clearance,
-    )
-    if why:
-        raise ExportError(k, "arm-collision", why)
-    return qs
-
-
-def _sample(plan, scene, to_flange, from_gripper, T_wg, q_wp, changes, size, plan_file, plan_sha256):
-    """Samples at ``s.rate_hz`` through every waypoint, with pauses where the command changes."""
+def _sample(plan, scene, to_flange, from_gripper, T_wg, q_wp, transits, size, plan_file, plan_sha256):
+    """Samples at ``s.rate_hz`` through every waypoint, with pauses where the command changes;
+    ``transits``: the waypoints reached on another branch and the transit planner."""
+    changes, transit = transits
     arm, T_wb, T_fg, s = scene.arm, scene.T_wb, scene.T_fg, scene.s
     wps = plan.waypoints
     dt = 1.0 / s.rate_hz
@@ -286,8 +281,11 @@ def _sample(plan, scene, to_flange, from_gripper, T_wg, q_wp, changes, size, pla
         # The samples are tracked from the one before, the waypoint's too: a redundant arm's
         # IK depends on the path, so the branch-level solution q_wp[k] only sizes the motion.
         corners = None if held_in[k] else plan.open_hand_corners(k)  # a free motion: the open hand
-        if k in changes:  # onto another branch: a joint-space move of the open hand
-            qs = _joint_move(scene, q_prev, q_wp[k], corners, k)
+        if k in changes:  # onto another branch: the transit, from where the arm really is
+            moved = transit(q_prev, q_wp[k], k)
+            if isinstance(moved, str):
+                raise ExportError(k, "arm-collision", moved)
+            qs = moved
         else:
             qs = _segment(
                 arm, to_flange, from_gripper, T_wg[k - 1], T_wg[k], q_prev, q_wp[k], wps, k, size, s, corners

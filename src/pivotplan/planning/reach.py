@@ -35,7 +35,7 @@ from ..robots import Arm
 from ..robots import arm as arm_named
 from ..robots.follow import JUMP_RAD, follow_poses, lowest_link, object_clearance
 from ..robots.reach_map import ReachMap
-from ..robots.transit import joint_move, joint_move_collision
+from ..robots.transit import transit_path
 from ..robots.ur_ik import ur_follow_many, ur_ik_batch
 
 __all__ = ["ArmReach", "base_pose"]
@@ -145,8 +145,9 @@ class ArmReach:
         waypoint it cannot follow, why)``, or None.
 
         The follower of the exporter (one branch, or a checked joint-space transit in the
-        middle of a free motion), with the transits sampled as the exporter does by default
-        (half the joint speed limits at 125 Hz), and the links at every free waypoint kept
+        middle of a free motion, lifted over the object where a straight one would hit it),
+        with the transits sampled as the exporter does by default (half the joint speed
+        limits at 125 Hz; lifts in 2 mm steps), and the links at every free waypoint kept
         clear of the resting object.
         """
         wps = plan.waypoints
@@ -154,23 +155,28 @@ class ArmReach:
         T_bf = self.T_base_world @ T_wg @ self.T_gripper_flange
         held = np.array(plan.arrives_held())
         modes = [w.mode for w in wps]
-        transit = np.array([k > 0 and modes[k - 1] == "free" and modes[k] == "free" for k in range(len(wps))])
+        transits = np.array(
+            [k > 0 and modes[k - 1] == "free" and modes[k] == "free" for k in range(len(wps))]
+        )
         step = 0.5 * self.arm.qd_max / 125.0
         T_fg = np.linalg.inv(self.T_gripper_flange)
 
-        def check(q_a: np.ndarray, q_b: np.ndarray, k: int) -> str | None:
-            return joint_move_collision(
+        def transit(q_a: np.ndarray, q_b: np.ndarray, k: int) -> np.ndarray | str:
+            return transit_path(
                 self.arm,
-                joint_move(q_a, q_b, step),
                 self.T_world_base,
                 T_fg,
+                q_a,
+                q_b,
+                step=step,
+                rise_step=0.002,
                 hand_corners=plan.open_hand_corners(k),
                 T_world_object=T_wo[k],
                 object_points=self.object_points,
             )
 
         res = follow_poses(
-            self.arm, T_bf, self.T_world_base, fine=~held, transit=transit, transit_check=check
+            self.arm, T_bf, self.T_world_base, fine=~held, transit=transits, transit_path=transit
         )
         cannot = f"the {self.arm.name} cannot execute the plan"
         if not res.ok or res.q is None:

@@ -102,7 +102,7 @@ def follow_poses(
     table_clearance: float = 0.0,
     starts: np.ndarray | None = None,
     transit: np.ndarray | None = None,
-    transit_check=None,
+    transit_path=None,
 ) -> FollowResult:
     """Follow flange poses with one IK branch (or one per chain between transit poses).
 
@@ -122,10 +122,11 @@ def follow_poses(
     transit : (n,) bool, optional
         Poses the arm may reach by a joint-space move from the pose before, on another
         branch (tried only when one branch cannot follow the whole path).
-    transit_check : callable, optional
-        ``transit_check(q_from, q_to, index)``: why the joint-space move from ``q_from``
-        to ``q_to`` into transit pose ``index`` is not allowed (a collision), or None.
-        Only the candidates it allows are followed.
+    transit_path : callable, optional
+        ``transit_path(q_from, q_to, index)``: the samples ``(m, j)`` of the move from
+        ``q_from`` to ``q_to`` into transit pose ``index`` (``q_to`` last), or a string:
+        why there is none (a collision; see :func:`pivotplan.robots.transit.transit_path`).
+        Only the candidates it allows are followed. None: any move is allowed.
 
     Returns
     -------
@@ -139,14 +140,14 @@ def follow_poses(
     )
     if whole.ok or not cuts or whole.index < cuts[0]:
         return whole
-    return _follow_chains(arm, T_bf, T_world_base, fine, table_clearance, starts, cuts, transit_check)
+    return _follow_chains(arm, T_bf, T_world_base, fine, table_clearance, starts, cuts, transit_path)
 
 
-def _follow_chains(arm, T_bf, T_wb, fine, clearance, starts, cuts, transit_check) -> FollowResult:
+def _follow_chains(arm, T_bf, T_wb, fine, clearance, starts, cuts, transit_path) -> FollowResult:
     """Step 5: chains split at the transit poses ``cuts``; each chain goes on from the one
     before on the same branch where it can, else from the IK solutions at its first pose
     in order of travel time, the first that the joint-space move may reach
-    (``transit_check``) and that follows the whole chain."""
+    (``transit_path``) and that follows the whole chain."""
     bounds = [0, *cuts, len(T_bf)]
     parts, changes = [], []
     q_end: np.ndarray | None = None
@@ -159,7 +160,7 @@ def _follow_chains(arm, T_bf, T_wb, fine, clearance, starts, cuts, transit_check
                 parts.append(cont.q[1:])
                 q_end = cont.q[-1]
                 continue
-            res = _transit_into(arm, T_bf[a:b], T_wb, fine[a:b], clearance, q_end, a, transit_check)
+            res = _transit_into(arm, T_bf[a:b], T_wb, fine[a:b], clearance, q_end, a, transit_path)
             changes.append(a)
         if not res.ok or res.q is None:
             return FollowResult(None, a + max(res.index, 0), res.rule, res.message)
@@ -168,20 +169,20 @@ def _follow_chains(arm, T_bf, T_wb, fine, clearance, starts, cuts, transit_check
     return FollowResult(np.vstack(parts), branch_changes=tuple(changes))
 
 
-def _transit_into(arm, T_chain, T_wb, fine, clearance, q_end, a, transit_check) -> FollowResult:
+def _transit_into(arm, T_chain, T_wb, fine, clearance, q_end, a, transit_path) -> FollowResult:
     """The chain from the first IK solution at its first pose (by travel time from
-    ``q_end``) that the joint-space move may reach and that follows it all."""
+    ``q_end``) that the transit may reach and that follows it all."""
     if arm.kinematics == "ur-dh":
         cands = ik_solutions(arm, T_chain[0], q_end)
     else:
-        cands = _numeric_starts(arm, T_chain[0])
+        cands = _numeric_starts(arm, T_chain[0], near=q_end, random=16)
         cands = cands[np.argsort(travel_time(q_end, cands, arm.qd_max), kind="stable")]
     furthest = FollowResult(None, 0, "unreachable", "the arm cannot reach the pose after the transit")
     for c in cands:
-        why = transit_check(q_end, c, a) if transit_check is not None else None
-        if why:
+        move = transit_path(q_end, c, a) if transit_path is not None else None
+        if isinstance(move, str):
             if furthest.index <= 0:
-                furthest = FollowResult(None, 0, "arm-collision", why)
+                furthest = FollowResult(None, 0, "arm-collision", move)
             continue
         res = _follow_one(arm, T_chain, T_wb, fine, clearance, c[None])
         if res.ok:
@@ -234,15 +235,21 @@ def _follow(arm, T_bf, T_wb, q0, fine, clearance) -> FollowResult:
     return FollowResult(qs)
 
 
-def _numeric_starts(arm: Arm, T0: np.ndarray, *, random: int = 8) -> np.ndarray:
+def _numeric_starts(
+    arm: Arm, T0: np.ndarray, *, random: int = 8, near: np.ndarray | None = None
+) -> np.ndarray:
     """Distinct solutions at ``T0`` ``(k, n)`` of a numerical arm: from
     the home pose, from it with the last joint at 10-90 % of its range, and from ``random``
     seeds drawn within the limits (``default_rng(0)``: deterministic), by the compiled
-    solver."""
+    solver; with ``near``, from it (and it with the hand a quarter turn either way) first."""
     seeds = np.repeat(arm.q_home[None], 6, axis=0)
     seeds[1:, -1] = arm.q_min[-1] + np.array([0.1, 0.3, 0.5, 0.7, 0.9]) * (arm.q_max[-1] - arm.q_min[-1])
     rng = np.random.default_rng(0)
     seeds = np.vstack([seeds, rng.uniform(arm.q_min, arm.q_max, size=(random, arm.n_joints))])
+    if near is not None:  # first: the configuration the arm is in, and it with the hand turned
+        turned = np.repeat(np.asarray(near, dtype=float)[None], 3, axis=0)
+        turned[1:, -1] += [math.pi / 2, -math.pi / 2]
+        seeds = np.vstack([np.clip(turned, arm.q_min, arm.q_max), seeds])
     out: list[np.ndarray] = []
     for seed in seeds:
         q, reached, _ = track_poses(arm, T0[None], seed, jump=math.inf, max_iterations=100)
