@@ -332,3 +332,27 @@ def test_a_transit_through_the_object_is_lifted_over_it():
     z = (a.T_world_base @ fk(a, path) @ T_fg)[:, 2, 3]
     assert z.max() >= 0.10 + LIFT_GAP - 0.01 - 1e-6  # the hand's lowest corner over the top
     assert np.all(np.abs(np.diff(np.vstack([q[0], path]), axis=0)) <= step + 1e-9)  # within the speeds
+
+
+def test_an_arm_refusal_drops_the_edge_of_the_segment_it_falls_in(box_model):
+    # The planner follows each plan it found whole; a failure at waypoint k drops the
+    # regrasp-graph edge of the segment k is in, or of the one after the free motion it
+    # is in. Checked on a real two-segment plan, with the arm's verdict given.
+    from types import SimpleNamespace
+
+    from pivotplan.planning.planner import _arm_refusal
+
+    m = box_model
+    ctx = PlanningContext(m)
+    probs = sample_problems(m, 12, tilt_limit_deg=60, rng=np.random.default_rng(3))
+    p = next((q for q in (plan(m, pr, context=ctx) for pr in probs) if len(q.held_segments()) == 2), None)
+    assert p is not None, "no two-segment plan among 12 problems"
+    (a0, b0, _), (a1, b1, _) = p.held_segments()
+    path = [7, 3, 8]  # INIT, a placement, FINAL: segment j is edge (path[j], path[j + 1])
+    search = SimpleNamespace(last_reason=None)
+    for k, edge in ((a0, (3, 7)), (b0, (3, 7)), (b0 + 1, (3, 8)), (a1, (3, 8)), (b1, (3, 8))):
+        ctx.reach = SimpleNamespace(plan_why_not=lambda plan, k=k: (k, f"fails at {k}"))
+        assert _arm_refusal(ctx, search, p, path) == edge
+        assert search.last_reason == f"fails at {k}"
+    ctx.reach = SimpleNamespace(plan_why_not=lambda plan: None)
+    assert _arm_refusal(ctx, search, p, path) is None

@@ -1,4 +1,4 @@
-"""Arm-aware planning: can the user's arm execute a planned one-grasp motion?
+"""Arm-aware planning: can the user's arm execute a planned motion, and a whole plan?
 
 The paper stands in for the arm with a workspace box and a tilt cap (Sec. III,
 assumption 6). With a robot given (``PlannerSettings(robot="ur5e")``), every one-grasp

@@ -6,25 +6,29 @@ continuous joint path through all of them? :func:`follow_poses` answers it:
 
 1. every IK solution at the first pose is a candidate start (the 8 branches of a UR
    arm; for a 7-axis arm, solutions from the home pose, from the home pose with the
-   last joint at five points of its range, and a few seeded restarts: the last joint
+   last joint at five points of its range, and 8 seeded random starts: the last joint
    turns the hand about its axis, and where it starts decides how far a plan can turn
    the gripper before that joint meets its limit);
 2. each candidate is followed, each pose's solution the one nearest the one before
-   (least travel time; a 7-axis arm's candidates in lockstep, by the batched solver
-   seeded with each one's previous joints); a pose between two far-apart ones
-   (``fine`` steps) is followed through intermediate poses of at most
+   (least travel time), all at once: a UR arm's by the vectorised closed form
+   (:func:`~pivotplan.robots.ur_ik.ur_follow_many`), a 7-axis arm's each by the compiled
+   tracker (:func:`~pivotplan.robots.batch_ik.track_poses`); a pose between two
+   far-apart ones (``fine`` steps) is followed through intermediate poses of at most
    :data:`STEP_DEG` and :data:`STEP_M`;
 3. a candidate fails at the first pose the arm cannot reach (``unreachable``), reaches
    only outside its joint range (``joint-limit``), reaches with a joint jumping more than
    :data:`JUMP_RAD` (``branch-jump``: near a singularity the nearest solution is on
    another branch), or reaches with a moving link below the table (``arm-collision``);
+   the reason of the furthest failure is worked out once, by :func:`~pivotplan.robots.solve_ik`;
 4. of the candidates that reach the last pose, the one with the least joint motion is
    kept; when none does, the failure that got furthest is reported;
 5. when no candidate follows the whole path and some poses are marked ``transit`` (the
    middle of a free motion: the hand is open and away from the object, so the arm may
    reach the next pose by a joint-space move on any branch), the path is split there
-   into chains, each followed from every IK solution at its first pose, the one nearest
-   the previous chain's end first. The result names the poses where the branch changes.
+   into chains. Each chain goes on from the one before on the same branch where it can;
+   else from the IK solutions at its first pose in order of travel time, the first
+   whose transit ``transit_path`` allows (:mod:`pivotplan.robots.transit`) and that
+   follows the chain. The result names the poses where the branch changes.
 """
 
 from __future__ import annotations
