@@ -356,3 +356,30 @@ def test_an_arm_refusal_drops_the_edge_of_the_segment_it_falls_in(box_model):
         assert search.last_reason == f"fails at {k}"
     ctx.reach = SimpleNamespace(plan_why_not=lambda plan: None)
     assert _arm_refusal(ctx, search, p, path) is None
+
+
+@pytest.mark.parametrize("name", ["ur5e", "panda"])
+def test_beyond_the_flange_face_is_the_hands(name):
+    # The round end of the capsule on the flange passes the flange's face, where the hand
+    # is mounted: the table and object tests count only what lies behind that face.
+    a = arm(name)
+    T_bf = fk(a, a.q_home)
+    T = a.T_world_base @ T_bf
+    cube = 0.01 * CUBE
+    T_obj = T.copy()
+    T_obj[:3, 3] = T[:3, 3] + 0.012 * T[:3, 2]  # a 2 cm cube just beyond the face
+    assert object_clearance(a, a.q_home[None], a.T_world_base, T_obj, cube)[0] > 0.0
+    T_obj[:3, 3] = T[:3, 3] - 0.03 * T[:3, 2]  # inside the flange's body
+    assert object_clearance(a, a.q_home[None], a.T_world_base, T_obj, cube)[0] < 0.0
+
+
+def test_lowest_point_of_a_sphere_cut_by_the_flange_face_by_hand():
+    from pivotplan.robots.follow import _clipped_sphere_bottom
+
+    c, r, f = np.array([0.0, 0.0, 0.01]), 0.03, np.zeros(3)
+    down = np.array([0.0, 0.0, -1.0])  # the face looks down: beyond it is below z = 0
+    assert np.isclose(_clipped_sphere_bottom(c, r, f, down), 0.0)
+    assert np.isclose(_clipped_sphere_bottom(c, r, f, -down), -0.02)  # looks up: the whole bottom
+    tilted = np.array([math.sin(math.pi / 4), 0.0, -math.cos(math.pi / 4)])
+    # The plane through the centre, 45 degrees: the lowest point is on the cut circle.
+    assert np.isclose(_clipped_sphere_bottom(c, r, c, tilted), 0.01 - r * math.sin(math.pi / 4))

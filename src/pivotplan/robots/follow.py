@@ -45,7 +45,7 @@ from .arms import Arm
 from .batch_ik import track_poses
 from .ik import ik_solutions, solve_ik
 from .joints import travel_time
-from .kinematics import capsule_segments
+from .kinematics import capsule_segments, fk
 from .numeric_ik import NumericIKOptions
 from .ur_ik import ur_follow_many
 
@@ -347,6 +347,21 @@ def _why_stopped(arm, T, q_prev, i) -> FollowResult:
     )
 
 
+def _flange_side(arm: Arm) -> np.ndarray:
+    """The capsules rigid with the flange (on the last DH frame), ``(m,)`` bool. Their
+    round ends may pass the flange's face, where the hand is mounted: what lies beyond
+    that plane is the hand's (its boxes model it), so the table and object tests clip
+    these capsules to behind it."""
+    return arm.capsules.frame == arm.n_joints
+
+
+def _flange_planes(arm: Arm, q: np.ndarray, T_world_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The flange's face per configuration, world frame: points ``(s, 3)`` and normals
+    ``(s, 3)`` (the approach axis: beyond the face is positive)."""
+    T = T_world_base @ fk(arm, q)
+    return T[..., :3, 3], T[..., :3, 2]
+
+
 def object_clearance(
     arm: Arm,
     q: np.ndarray,
@@ -357,6 +372,9 @@ def object_clearance(
     cutoff: float = 0.01,
 ) -> np.ndarray:
     """Gap between the arm's moving links and the object, per configuration, metres.
+
+    The capsules rigid with the flange count only behind the flange's face
+    (:func:`_flange_side`): the object beyond it is the hand's business.
 
     Parameters
     ----------
@@ -376,30 +394,106 @@ def object_clearance(
         The least gap over the capsules of the moving links (negative: they overlap).
     """
     q = np.asarray(q, dtype=float).reshape(-1, arm.n_joints)
+    pts = np.asarray(hull_points, dtype=float)
     p0, p1 = capsule_segments(arm, q)  # (s, m, 3), base frame
-    moving = arm.capsules.frame > 0
-    p0, p1, r = p0[:, moving], p1[:, moving], arm.capsules.radius[moving]
-    T_ow = np.linalg.inv(np.broadcast_to(np.asarray(T_world_object, dtype=float), (len(q), 4, 4)))
-    T_ob = T_ow @ T_world_base  # (s, 4, 4): base frame into the object frame
+    T_wo = np.broadcast_to(np.asarray(T_world_object, dtype=float), (len(q), 4, 4))
+    T_ob = np.linalg.inv(T_wo) @ T_world_base  # (s, 4, 4): base frame into the object frame
     R, t = T_ob[:, None, :3, :3], T_ob[:, None, :3, 3]
     a = np.einsum("smij,smj->smi", np.broadcast_to(R, (*p0.shape, 3)), p0) + t
     b = np.einsum("smij,smj->smi", np.broadcast_to(R, (*p1.shape, 3)), p1) + t
+    r = arm.capsules.radius
+    body = (arm.capsules.frame > 0) & ~_flange_side(arm)
     d = segments_to_convex_hull_distance(
-        a.reshape(-1, 3), b.reshape(-1, 3), hull_points, cutoff=cutoff + r.max()
+        a[:, body].reshape(-1, 3), b[:, body].reshape(-1, 3), pts, cutoff=cutoff + r.max()
     )
-    return (d.reshape(p0.shape[:2]) - r).min(axis=1)
+    gap = (d.reshape(len(q), -1) - r[body]).min(axis=1)
+    last = np.flatnonzero(_flange_side(arm))
+    if not len(last):
+        return gap
+    # The flange's face in the object frame; the object's part behind it, per configuration.
+    f_w, n_w = _flange_planes(arm, q, T_world_base)
+    T_ow = np.linalg.inv(T_wo)
+    f_o = np.einsum("sij,sj->si", T_ow[:, :3, :3], f_w) + T_ow[:, :3, 3]
+    n_o = np.einsum("sij,sj->si", T_ow[:, :3, :3], n_w)
+    side = np.einsum("sj,kj->sk", n_o, pts) - np.einsum("sj,sj->s", n_o, f_o)[:, None]  # (s, k)
+    edges = _hull_edges(pts)
+    for i in np.flatnonzero((side <= 0).any(axis=1)):
+        behind = _clipped(pts, edges, side[i])
+        dd = _segments_to_points(a[i, last], b[i, last], behind)
+        gap[i] = min(gap[i], float((dd - r[last]).min()))
+    return gap
+
+
+def _hull_edges(points: np.ndarray) -> np.ndarray:
+    """The edges of the convex hull of ``points``, ``(e, 2)`` int (indices into points)."""
+    from scipy.spatial import ConvexHull
+
+    tri = ConvexHull(points).simplices
+    e = np.sort(np.vstack([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [0, 2]]]), axis=1)
+    return np.unique(e, axis=0)
+
+
+def _clipped(points: np.ndarray, edges: np.ndarray, side: np.ndarray) -> np.ndarray:
+    """Points spanning the hull of ``points`` cut to ``side <= 0``: the vertices there and
+    where the hull's edges cross the plane, ``(c, 3)``."""
+    i, j = edges[:, 0], edges[:, 1]
+    cross = (side[i] <= 0) != (side[j] <= 0)
+    u = side[i[cross]] / (side[i[cross]] - side[j[cross]])
+    mid = points[i[cross]] + u[:, None] * (points[j[cross]] - points[i[cross]])
+    return np.vstack([points[side <= 0], mid])
+
+
+def _segments_to_points(p0: np.ndarray, p1: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Distance from each segment ``(m, 3)`` to the convex hull of ``points``: exact where
+    the points span a solid, else (a flat sliver) to the nearest point, ``(m,)``."""
+    from scipy.spatial import QhullError
+
+    try:
+        return segments_to_convex_hull_distance(p0, p1, points)
+    except (QhullError, ValueError):
+        d = p1 - p0
+        t = np.clip(
+            np.einsum("mkj,mj->mk", points[None] - p0[:, None], d)
+            / np.maximum(np.einsum("mj,mj->m", d, d), 1e-300)[:, None],
+            0.0,
+            1.0,
+        )
+        near = p0[:, None] + t[..., None] * d[:, None]
+        return np.linalg.norm(points[None] - near, axis=-1).min(axis=1)
 
 
 def lowest_link(arm: Arm, q: np.ndarray, T_world_base: np.ndarray) -> np.ndarray:
     """Height over the table of the lowest point of the moving links' capsules, metres:
-    ``()`` for ``q (j,)``, ``(s,)`` for ``q (s, j)`` (inf when no link moves)."""
+    ``()`` for ``q (j,)``, ``(s,)`` for ``q (s, j)`` (inf when no link moves). The capsules
+    rigid with the flange count only behind the flange's face (:func:`_flange_side`)."""
     p0, p1 = capsule_segments(arm, q)  # (..., m, 3)
     up, h = T_world_base[2, :3], T_world_base[2, 3]
     z = np.minimum(p0 @ up, p1 @ up) + h - arm.capsules.radius
-    moving = arm.capsules.frame > 0  # the base's own capsule stands on its mount
-    if not moving.any():
-        return np.full(np.shape(q)[:-1], np.inf)
-    return z[..., moving].min(axis=-1)
+    moving = (arm.capsules.frame > 0) & ~_flange_side(arm)  # the base's own capsule stands on its mount
+    low = z[..., moving].min(axis=-1) if moving.any() else np.full(np.shape(q)[:-1], np.inf)
+    last = np.flatnonzero(_flange_side(arm))
+    if len(last):
+        T_wb = np.asarray(T_world_base, dtype=float)
+        f, n = _flange_planes(arm, np.asarray(q, dtype=float), T_wb)
+        for c in last:
+            for u in (0.0, 0.25, 0.5, 0.75, 1.0):  # spheres along the segment, each clipped
+                x = T_wb[:3, :3] @ ((1 - u) * p0[..., c, :] + u * p1[..., c, :])[..., None]
+                low = np.minimum(
+                    low, _clipped_sphere_bottom(x[..., 0] + T_wb[:3, 3], arm.capsules.radius[c], f, n)
+                )
+    return low
+
+
+def _clipped_sphere_bottom(c: np.ndarray, r: float, f: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Lowest world z of the sphere ``(c (..., 3), r)`` cut to behind the plane through ``f``
+    with normal ``n`` (``(..., 3)`` each), ``(...)``."""
+    bottom = c[..., 2] - r
+    d = np.einsum("...j,...j->...", f - c, n)  # depth of the centre behind the plane
+    beyond = -d - r * n[..., 2] > 0  # the sphere's bottom lies beyond the plane
+    rho = np.sqrt(np.maximum(r * r - d * d, 0.0))
+    g = np.sqrt(np.maximum(1.0 - n[..., 2] ** 2, 0.0))  # |e_z - (e_z . n) n|
+    on_circle = c[..., 2] + d * n[..., 2] - rho * g
+    return np.where(beyond, np.maximum(on_circle, bottom), bottom)
 
 
 def _steps(T_a: np.ndarray, T_b: np.ndarray) -> int:
