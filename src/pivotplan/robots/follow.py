@@ -476,7 +476,7 @@ def lowest_link(arm: Arm, q: np.ndarray, T_world_base: np.ndarray) -> np.ndarray
         T_wb = np.asarray(T_world_base, dtype=float)
         f, n = _flange_planes(arm, np.asarray(q, dtype=float), T_wb)
         for c in last:
-            for u in (0.0, 0.25, 0.5, 0.75, 1.0):  # spheres along the segment, each clipped
+            for u in np.linspace(0.0, 1.0, 9):  # spheres along the segment, each cut
                 x = T_wb[:3, :3] @ ((1 - u) * p0[..., c, :] + u * p1[..., c, :])[..., None]
                 low = np.minimum(
                     low, _clipped_sphere_bottom(x[..., 0] + T_wb[:3, 3], arm.capsules.radius[c], f, n)

@@ -312,9 +312,19 @@ def _table(traj, plan, robot, T_wb, T_fg, reached) -> list[TrajectoryViolation]:
     R, t = T_wb[:3, :3], T_wb[:3, 3]
     z0 = p0 @ R[2] + t[2]
     z1 = p1 @ R[2] + t[2]
-    moving = robot.capsules.frame > 0  # the base's own capsule stands on its mount
+    # The base's own capsule stands on its mount; the capsules rigid with the flange are
+    # the arm only behind the flange's face (beyond it is the hand, whose boxes are checked
+    # below), so they are cut there.
+    flange_side = robot.capsules.frame == robot.n_joints
+    moving = (robot.capsules.frame > 0) & ~flange_side
     low = np.minimum(z0, z1)[:, moving] - robot.capsules.radius[moving]
-    arm_low = low.min(axis=1) if low.shape[1] else np.zeros(len(traj))
+    arm_low = low.min(axis=1) if low.shape[1] else np.full(len(traj), np.inf)
+    if flange_side.any():
+        T_f = T_wb @ fk(robot, traj.q)  # (s, 4, 4) flange poses
+        for c in np.flatnonzero(flange_side):
+            for u in np.linspace(0.0, 1.0, 9):
+                centre = ((1 - u) * p0[:, c] + u * p1[:, c]) @ R.T + t
+                arm_low = np.minimum(arm_low, _cut_sphere_low(centre, robot.capsules.radius[c], T_f))
     out = _first(
         arm_low < -TABLE_TOL_M,
         -arm_low,
@@ -333,6 +343,23 @@ def _table(traj, plan, robot, T_wb, T_fg, reached) -> list[TrajectoryViolation]:
         lambda i: f"the gripper reaches {-g_low[i] * 1000:.1f} mm below the table",
     )
     return out
+
+
+def _cut_sphere_low(centre: np.ndarray, r: float, T_flange: np.ndarray) -> np.ndarray:
+    """World height of the lowest point of spheres ``(s, 3)`` of radius ``r`` kept only
+    behind their flange's face (``T_flange (s, 4, 4)``, its z axis pointing out), ``(s,)``."""
+    n = T_flange[:, :3, 2]
+    depth = np.einsum("sj,sj->s", T_flange[:, :3, 3] - centre, n)  # of the centre behind the face
+    bottom = centre[:, 2] - r
+    # The bottom point is kept if it lies behind the face; else the lowest kept point is on
+    # the circle where the face cuts the sphere (radius sqrt(r^2 - depth^2) about the foot
+    # of the centre on the face), at the circle's lowest point.
+    kept = np.einsum("sj,sj->s", centre - [0.0, 0.0, r] - T_flange[:, :3, 3], n) <= 0
+    foot_z = centre[:, 2] + depth * n[:, 2]
+    circle = foot_z - np.sqrt(np.maximum(r * r - depth**2, 0.0)) * np.sqrt(
+        np.maximum(1.0 - n[:, 2] ** 2, 0.0)
+    )
+    return np.where(kept, bottom, np.maximum(circle, bottom))
 
 
 def _gripper_lowest(traj: Trajectory, plan: Plan, reached: np.ndarray) -> np.ndarray:
