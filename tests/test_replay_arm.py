@@ -158,7 +158,7 @@ def test_an_arm_swept_through_the_object_pushes_it_and_fails(box_plan, ur5e):
     _, plan, V, F = box_plan
     traj, _ = ur5e
     # Shoulder lowered while the gripper is open: the flange comes down onto the box.
-    r = simulate_trajectory(plan, _free_bump(traj, [0, 0.5, 0, 0, 0, 0]), V, F)
+    r = simulate_trajectory(plan, _free_bump(traj, [0, 0.6, 0, 0, 0, 0]), V, F)
     assert not r.success
     a = r.arm
     assert a is not None and a.contact_steps > 0 and a.contact_depth > 0.001

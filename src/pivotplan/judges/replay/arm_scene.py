@@ -97,6 +97,22 @@ def _capsule(body: ET.Element, name: str, p0: np.ndarray, p1: np.ndarray, radius
         _sub(body, "geom", type_="capsule", fromto=_floats(np.concatenate([p0, p1])), **common)
 
 
+def _cut_at_flange(arm: Arm, p0: np.ndarray, p1: np.ndarray, r: float) -> np.ndarray | None:
+    """A capsule on the flange's frame along the flange axis, as the cylinder that holds its
+    part behind the flange's face (beyond it is the hand's: the planner and the checkers cut
+    it there too): ``fromto (6,)`` in the frame, or None when it is not along the axis."""
+    axis, face = arm.T_last_flange[:3, 2], arm.T_last_flange[:3, 3]
+    d = p1 - p0
+    if np.linalg.norm(np.cross(d, axis)) > 1e-9:
+        return None
+    z0, z1 = float(axis @ (p0 - face)), float(axis @ (p1 - face))
+    low = min(z0, z1) - r
+    if low >= 0.0:  # wholly beyond the face
+        return None
+    offset = (p0 - face) - z0 * axis
+    return np.concatenate([face + offset + low * axis, face + offset + min(0.0, max(z0, z1) + r) * axis])
+
+
 def _add_arm(root: ET.Element, arm: Arm, T_wb: np.ndarray, mu: float, ref: str, extent: float) -> np.ndarray:
     """Add the arm's bodies to ``root``; the moving DH frames that got a body, ``(j,)``."""
     world = root.find("worldbody")
@@ -116,7 +132,13 @@ def _add_arm(root: ET.Element, arm: Arm, T_wb: np.ndarray, mu: float, ref: str, 
     for f in frames:
         bodies[f] = _sub(world, "body", name=f"arm_link{f}", mocap="true")
     for i, name in enumerate(caps.names):
-        _capsule(bodies[int(caps.frame[i])], name, caps.p0[i], caps.p1[i], float(caps.radius[i]))
+        body, r = bodies[int(caps.frame[i])], float(caps.radius[i])
+        cut = _cut_at_flange(arm, caps.p0[i], caps.p1[i], r) if caps.frame[i] == arm.n_joints else None
+        if cut is not None:  # rigid with the flange: a cylinder that stops at the flange's face
+            common = {"name": f"arm_{name}", "size": _g(r), "contype": str(ARM_BIT), "conaffinity": "0"}
+            _sub(body, "geom", type_="cylinder", fromto=_floats(cut), condim="3", rgba=LINK_RGBA, **common)
+        else:
+            _capsule(body, name, caps.p0[i], caps.p1[i], r)
     # Only the object's hull meets the capsules, with the table's friction and softness.
     for geom in root.iter("geom"):
         if geom.get("name") == "object_hull":
