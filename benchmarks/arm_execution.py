@@ -273,6 +273,11 @@ def main() -> None:
     for r in rows:
         if r.get("replay_ok") is False:
             print(f"  replay failed: {r['arm']} {r['gripper']} {r['problem']}")
+    print()
+    print("Refusals:")
+    for r in rows:
+        if r.get("refused") in RULES:
+            print(f"  {r['arm']} {r['gripper']} {r['problem']}: {r['message'][:150]}")
     other = [r for r in rows if r.get("refused") not in (None, *RULES)]
     for r in other:
         print(f"  {r['arm']} {r['gripper']} {r['problem']}: refused by another rule: {r['message'][:160]}")
