@@ -150,6 +150,11 @@ def test_plan_files_round_trip_and_follow_the_contract(box_model, tmp_path):
     back = Plan.load(path)
     assert back.to_dict() == data
     _assert_valid(box_model, back)
+    # Readable: one top-level field per line, one waypoint per line; the same JSON as ever.
+    lines = path.read_text().splitlines()
+    assert lines[0] == "{" and lines[-1] == "}" and lines[1] == ' "schema": "pivotplan.plan/1",'
+    assert sum(line.startswith('  {"mode": ') for line in lines) == len(p.waypoints)
+    assert json.loads(path.read_text()) == json.loads(json.dumps(p.to_dict(), indent=1))
 
 
 @pytest.fixture(scope="module")

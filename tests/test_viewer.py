@@ -191,3 +191,15 @@ def test_core_never_imports_plotting_or_mujoco():
         "assert not bad, bad"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_the_command_line_and_plan_files_load_no_heavy_module():
+    # `pivotplan --version`, building the parser and reading a plan file need neither the
+    # geometry stack (trimesh, scipy) nor the compiled planner (numba) nor collision (fcl).
+    code = (
+        "import sys, importlib, pivotplan.plans.planfile;"
+        "importlib.import_module('pivotplan.cli.main').build_parser();"
+        "bad = [x for x in ('trimesh', 'scipy', 'numba', 'fcl', 'mujoco', 'matplotlib') if x in sys.modules];"
+        "assert not bad, bad"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SettingsError
-from ..planning.reach import base_pose as base_transform
 from .options import EXIT_FAILED, EXIT_INPUT, EXIT_OK, arm_options, gripper_from_arg, positive
 from .progress import warm_arm
 
@@ -69,6 +68,7 @@ def plan_trajectory(
     (a string); a missing or wrong arm or gripper raises SettingsError.
     """
     from ..execute.export import ExportError, ExportSettings, export_trajectory
+    from ..planning.reach import base_pose
     from ..robots import arm as arm_named
 
     name = robot or plan.settings.get("robot")
@@ -92,7 +92,7 @@ def plan_trajectory(
             arm,
             hand.flange_to_gripper(),
             object_size=float(np.linalg.norm(np.ptp(V, axis=0))),
-            world_base=base_transform(base, arm.T_world_base),
+            world_base=base_pose(base, arm.T_world_base),
             settings=settings,
             plan_file=plan_file or plan_path.name,
             plan_sha256=hashlib.sha256(plan_path.read_bytes()).hexdigest(),
