@@ -27,7 +27,7 @@ PACKAGE = Path(pivotplan.__file__).parent
 def _layer(module: str) -> str:
     """Layer of a module named relative to the package (``model.mesh``, ``errors``)."""
     head = module.split(".")[0]
-    if head in ("errors", "_files", "_text", "_version"):
+    if head in ("errors", "_files", "_slow", "_text", "_version"):
         return "base"
     if head in ("__init__", "__main__"):
         return "top"

@@ -33,19 +33,9 @@ def cmd_render(args) -> int:
         print(f"error: --size {args.size}: give WIDTHxHEIGHT in pixels, e.g. 640x480", file=sys.stderr)
         return EXIT_INPUT
     t0 = time.perf_counter()
-    traj = None
-    if args.robot:  # the arm drawn at each waypoint's joints, as `export` would move it
-        from .robot_commands import plan_trajectory
-
-        traj = plan_trajectory(
-            Path(args.plan), plan, V, F, robot=args.robot, base=args.robot_base, gripper=args.gripper
-        )
-        if isinstance(traj, str):
-            print(f"{args.plan}: {traj}", file=sys.stderr)
-            return EXIT_FAILED
-    elif args.robot_base is not None or args.gripper:
-        print("error: --robot-base and --gripper place and equip the arm: give --robot too", file=sys.stderr)
-        return EXIT_INPUT
+    traj = _arm_trajectory(args, plan, V, F)
+    if isinstance(traj, int):
+        return traj
     bar = Bar(sys.stderr.isatty())
     try:
         path = render_plan(
@@ -98,6 +88,28 @@ def cmd_diagram(args) -> int:
     return EXIT_OK
 
 
+def _arm_trajectory(args, plan, V, F):
+    """The trajectory of ``--robot`` executing the plan (the arm drawn at each waypoint's
+    joints, as `export` moves it), None without ``--robot``, or an exit code after saying
+    why there is none."""
+    if not args.robot:
+        if args.robot_base is not None or args.gripper:
+            print(
+                "error: --robot-base and --gripper place and equip the arm: give --robot too", file=sys.stderr
+            )
+            return EXIT_INPUT
+        return None
+    from .robot_commands import plan_trajectory
+
+    traj = plan_trajectory(
+        Path(args.plan), plan, V, F, robot=args.robot, base=args.robot_base, gripper=args.gripper
+    )
+    if isinstance(traj, str):
+        print(f"{args.plan}: {traj}", file=sys.stderr)
+        return EXIT_FAILED
+    return traj
+
+
 def cmd_view(args) -> int:
     from ..plans.planfile import Plan, load_plan_mesh
     from ..show.viewer import write_viewer_html
@@ -111,19 +123,9 @@ def cmd_view(args) -> int:
         print(f"error: --out {out}: the viewer is an .html file", file=sys.stderr)
         return EXIT_INPUT
     V, F = load_plan_mesh(plan)
-    traj = None
-    if args.robot:  # the arm at each waypoint's joints, as `export` moves it
-        from .robot_commands import plan_trajectory
-
-        traj = plan_trajectory(
-            Path(args.plan), plan, V, F, robot=args.robot, base=args.robot_base, gripper=args.gripper
-        )
-        if isinstance(traj, str):
-            print(f"{args.plan}: {traj}", file=sys.stderr)
-            return EXIT_FAILED
-    elif args.robot_base is not None or args.gripper:
-        print("error: --robot-base and --gripper place and equip the arm: give --robot too", file=sys.stderr)
-        return EXIT_INPUT
+    traj = _arm_trajectory(args, plan, V, F)
+    if isinstance(traj, int):
+        return traj
     path = write_viewer_html(plan, V, F, out, trajectory=traj)
     print(f"{path}: open it in a browser (works offline; {path.stat().st_size / 1e6:.1f} MB)")
     if args.serve:

@@ -7,11 +7,12 @@ the planner uses."""
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
+
+from .._slow import notice_if_slow
 
 
 class GridCells(NamedTuple):
@@ -98,15 +99,8 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
     global _WARM
     if _WARM:
         return
-    timer = threading.Timer(1.0, notice) if notice is not None else None
-    if timer is not None:
-        timer.daemon = True
-        timer.start()
-    try:
+    with notice_if_slow(notice):
         _compile()
-    finally:
-        if timer is not None:
-            timer.cancel()
     _WARM = True
 
 

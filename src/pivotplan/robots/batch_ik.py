@@ -191,17 +191,9 @@ def warm_up_tracker(notice=None) -> None:
     global _WARM
     if _WARM:
         return
-    import threading
-
+    from .._slow import notice_if_slow
     from .arms import PANDA
 
-    timer = threading.Timer(1.0, notice) if notice is not None else None
-    if timer is not None:
-        timer.daemon = True
-        timer.start()
-    try:
+    with notice_if_slow(notice):
         track_poses(PANDA, np.eye(4)[None], PANDA.q_home, jump=1.0, max_iterations=1)
-    finally:
-        if timer is not None:
-            timer.cancel()
     _WARM = True

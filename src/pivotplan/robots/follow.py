@@ -416,8 +416,9 @@ def object_clearance(
     f_o = np.einsum("sij,sj->si", T_ow[:, :3, :3], f_w) + T_ow[:, :3, 3]
     n_o = np.einsum("sij,sj->si", T_ow[:, :3, :3], n_w)
     side = np.einsum("sj,kj->sk", n_o, pts) - np.einsum("sj,sj->s", n_o, f_o)[:, None]  # (s, k)
-    edges = _hull_edges(pts)
-    for i in np.flatnonzero((side <= 0).any(axis=1)):
+    cut = np.flatnonzero((side <= 0).any(axis=1))  # usually none: the object is in the fingers
+    edges = _hull_edges(pts) if len(cut) else np.empty((0, 2), dtype=np.int64)
+    for i in cut:
         behind = _clipped(pts, edges, side[i])
         dd = _segments_to_points(a[i, last], b[i, last], behind)
         gap[i] = min(gap[i], float((dd - r[last]).min()))
