@@ -337,5 +337,5 @@ def arm(name: str) -> Arm:
     if key in ARMS:
         return ARMS[key]
     close = difflib.get_close_matches(key, list(ARMS), n=1, cutoff=0.4)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
+    hint = f"; did you mean {close[0]!r}?" if close else "."
     raise SettingsError(f"unknown arm {name!r}{hint} Known arms: {', '.join(ARMS)}")
