@@ -106,7 +106,7 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
 
 def _compile() -> None:
     """Call every kernel once on tiny inputs of the planner's argument types."""
-    from ._gridsearch import grid_search
+    from ._gridsearch import backtrack, grid_rows, grid_search, roll_rotations, stage_one
     from ._positions import integrate_positions
 
     eye = np.eye(3)
@@ -141,7 +141,13 @@ def _compile() -> None:
             np.ones(360, dtype=bool),
             np.zeros(360, dtype=bool),
         )
-        grid_search(cells, geom, lim, start)
+        best = grid_search(cells, geom, lim, start)
+    pre, post = best[4], best[5]
+    path = backtrack(0, 0, 1, pre, post, np.zeros((2, 3), dtype=bool), np.zeros(2, dtype=bool))
+    stage_one(np.zeros((1, 2), dtype=np.int64), 1, 0, 0.0, np.zeros(2, dtype=bool), v3, eye, eye)
+    del path
+    grid_rows(v3, eye, np.zeros((1, 3)), 0.5)
+    roll_rotations(eye, eye, 0.1)
     integrate_positions(
         np.stack([eye, eye]),
         np.zeros((2, 3)),

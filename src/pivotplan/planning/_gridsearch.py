@@ -678,3 +678,173 @@ def grid_search(cells, geom, lim, start):
                 R_goal[:, :] = R_t
             break
     return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal
+
+
+@njit(cache=True)
+def grid_rows(n_axis, G_s, corners, tilt):
+    """The grid's rows: gripper angles about the axis n (degrees from G_s) inside the tilt band.
+
+    Row ``a`` of the 360 is the gripper ``Rot(n, a - 180 degrees) @ G_s``; the band (tilt
+    of its z from -Z within ``tilt`` radians) is one interval of width < 180 degrees, so
+    the rows kept, ``lo .. hi``, never wrap around.
+
+    Returns
+    -------
+    lo : int
+        First row kept, 0..359 (-1: none is inside the band).
+    band : (r,) bool
+        Rows ``lo .. hi`` inside the band.
+    low_off : (r,) float
+        Lowest gripper-box corner below the gripper origin per row, metres.
+    """
+    R = np.empty((3, 3))
+    inside = np.zeros(360, dtype=np.bool_)
+    lo = -1
+    hi = -1
+    for a in range(360):
+        _rotate_axis_angle(n_axis, (a - 180) * math.pi / 180.0, R)
+        zz = R[2, 0] * G_s[0, 2] + R[2, 1] * G_s[1, 2] + R[2, 2] * G_s[2, 2]
+        ok = math.acos(min(1.0, max(-1.0, -zz))) <= tilt + 1e-9
+        inside[a] = ok
+        if ok:
+            if lo < 0:
+                lo = a
+            hi = a
+    if lo < 0:
+        return -1, np.zeros(0, dtype=np.bool_), np.zeros(0)
+    nr = hi - lo + 1
+    low_off = np.empty(nr)
+    g = np.empty(3)
+    for i in range(nr):
+        _rotate_axis_angle(n_axis, (lo + i - 180) * math.pi / 180.0, R)
+        for c in range(3):  # third row of R @ G_s
+            g[c] = R[2, 0] * G_s[0, c] + R[2, 1] * G_s[1, c] + R[2, 2] * G_s[2, c]
+        low = _INF
+        for q in range(corners.shape[0]):
+            z = g[0] * corners[q, 0] + g[1] * corners[q, 1] + g[2] * corners[q, 2]
+            if z < low:
+                low = z
+        low_off[i] = low
+    return lo, inside[lo : hi + 1].copy(), low_off
+
+
+@njit(cache=True)
+def backtrack(j, i, d, pre, post, feasible, stable):
+    """The path's cells ``(m, 2)`` (column, row), from a zero-cost start cell to (j, i),
+    walked back through the cost tables of :func:`grid_search`. Rows (-1, -1): an
+    inconsistent table (a bug)."""
+    n_rows = feasible.shape[1]
+    cells = np.empty((pre.shape[0] * (n_rows + 1) + 1, 2), dtype=np.int64)
+    m = 0
+    cells[m, 0] = j
+    cells[m, 1] = i
+    m += 1
+    while not (j == 0 and pre[0, i] == 0.0):
+        if m >= cells.shape[0]:
+            return cells[:0]
+        found = False
+        if post[j, i] < pre[j, i]:  # reached by turning the gripper within the column
+            for k in (i - 1, i + 1):
+                if 0 <= k < n_rows and feasible[j, k] and post[j, k] + 1.0 == post[j, i]:
+                    i = k
+                    found = True
+                    break
+        elif stable[j - 1] and stable[j]:
+            for k in (i, i - 1, i + 1):
+                if 0 <= k < n_rows and post[j - 1, k] + abs(i - k) == pre[j, i]:
+                    i = k
+                    found = True
+                    break
+            j -= 1
+        else:
+            i = i - d
+            j -= 1
+            found = True
+        if not found:
+            return cells[:0]
+        cells[m, 0] = j
+        cells[m, 1] = i
+        m += 1
+    return cells[:m][::-1].copy()
+
+
+@njit(cache=True)
+def stage_one(cells, d, i0, goal_psi, stable, n_axis, R_s, G_s):
+    """Object and gripper rotations along a grid path, with each state's mode.
+
+    Parameters
+    ----------
+    cells : (m, 2) int
+        The path from :func:`backtrack`.
+    d : int
+        Direction of object rotation.
+    i0 : int
+        Row of the reference gripper G_s.
+    goal_psi : float
+        Gripper angle at the end of stage 1, degrees from G_s (a last pivot by the
+        fraction of a degree the goal is off the grid).
+
+    Returns
+    -------
+    R_obj, R_grp : (k, 3, 3) float
+        ``Rot(n, phi) @ R_s`` and ``Rot(n, psi) @ G_s``.
+    rolls : (k,) bool
+        The motion arriving at the state is a roll (state 0: the one leaving it).
+    turned : float
+        Gripper rotation along the path, degrees.
+    """
+    m = cells.shape[0]
+    extra = 1 if abs(goal_psi - (cells[m - 1, 1] - i0)) > 1e-9 else 0
+    k = m + extra
+    R_obj = np.empty((k, 3, 3))
+    R_grp = np.empty((k, 3, 3))
+    rolls = np.zeros(k, dtype=np.bool_)
+    R = np.empty((3, 3))
+    turned = 0.0
+    for s in range(k):
+        if s < m:
+            phi = float(cells[s, 0] * d)
+            psi = float(cells[s, 1] - i0)
+        else:
+            phi = float(cells[m - 1, 0] * d)
+            psi = goal_psi
+        _rotate_axis_angle(n_axis, phi * math.pi / 180.0, R)
+        R_obj[s] = R @ R_s
+        _rotate_axis_angle(n_axis, psi * math.pi / 180.0, R)
+        R_grp[s] = R @ G_s
+        if s > 0:
+            prev_psi = float(cells[s - 1, 1] - i0) if s - 1 < m else goal_psi
+            turned += abs(psi - prev_psi)
+        if 0 < s < m:
+            j0, r0 = cells[s - 1, 0], cells[s - 1, 1]
+            j1, r1 = cells[s, 0], cells[s, 1]
+            # A step that turns gripper and object together is a roll only where the
+            # grid forces it (a column that is not stable); between stable columns it
+            # is a pivot whose gripper follows the object.
+            forced = not (stable[j0] and stable[j1])
+            rolls[s] = (j1 - j0) == 1 and (r1 - r0) == d and forced
+    if k > 1:
+        rolls[0] = rolls[1]
+    else:
+        rolls[0] = True
+    return R_obj, R_grp, rolls, turned
+
+
+@njit(cache=True)
+def roll_rotations(R_a, R_b, step):
+    """Object rotations from R_a to R_b about one axis (SLERP), steps of at most ``step``
+    radians, the last exactly R_b; and the angle (radians). ``(n + 1, 3, 3)``."""
+    axis, angle = relative_axis_angle(R_a, R_b)
+    if angle < 1e-12:
+        out = np.empty((2, 3, 3))
+        out[0] = R_a
+        out[1] = R_b
+        return out, angle
+    n = max(1, int(math.ceil(angle / step - 1e-9)))
+    out = np.empty((n + 1, 3, 3))
+    R = np.empty((3, 3))
+    for k in range(n):
+        _rotate_axis_angle(axis, k * (angle / n), R)
+        out[k] = R @ R_a
+    out[n] = R_b
+    return out, angle

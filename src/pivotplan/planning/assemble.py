@@ -7,37 +7,48 @@ import time
 import numpy as np
 
 from ..geometry.rotations import quaternion_from_matrix
-from ..plans.planfile import Plan, PlanGrasp, PlanStatus, Waypoint
+from ..plans.planfile import Plan, PlanGrasp, PlanStatus, WaypointTable
 
 __all__ = ["build_plan", "motion_stats"]
 
 
 def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments, t0) -> Plan:
-    waypoints = []
     grasps = {}
     retreat = model.gripper.finger_length
+    modes: list[str] = []
+    names: list[str | None] = []
+    R_obj, obj_pos, R_grp, grp_pos = [], [], [], []  # pieces of (n, 3, 3) and (n, 3)
     for k, seg in enumerate(segments):
         grasps[seg.gf.key] = PlanGrasp(seg.gf.p1, seg.gf.p2, seg.gf.boxes)
         if k > 0:
+            # Two free waypoints: the gripper backs off the grasp it leaves, along its
+            # approach axis, and comes in to the next one; the object rests.
             prev = segments[k - 1]
-            R_o, t_o = prev.R_obj[-1], prev.obj_pos[-1]
-            for G, p in ((prev.R_grp[-1], prev.grp_pos[-1]), (seg.R_grp[0], seg.grp_pos[0])):
-                waypoints.append(
-                    Waypoint(
-                        "free",
-                        None,
-                        t_o,
-                        quaternion_from_matrix(R_o),
-                        p - retreat * G[:, 2],
-                        quaternion_from_matrix(G),
-                    )
-                )
-        q_obj = quaternion_from_matrix(seg.R_obj)
-        q_grp = quaternion_from_matrix(seg.R_grp)
-        for j in range(len(seg.modes)):
-            waypoints.append(
-                Waypoint(seg.modes[j], seg.gf.key, seg.obj_pos[j], q_obj[j], seg.grp_pos[j], q_grp[j])
-            )
+            G = np.stack([prev.R_grp[-1], seg.R_grp[0]])
+            p = np.stack([prev.grp_pos[-1], seg.grp_pos[0]])
+            R_obj.append(np.stack([prev.R_obj[-1]] * 2))
+            obj_pos.append(np.stack([prev.obj_pos[-1]] * 2))
+            R_grp.append(G)
+            grp_pos.append(p - retreat * G[:, :, 2])
+            modes += ["free", "free"]
+            names += [None, None]
+        R_obj.append(seg.R_obj)
+        obj_pos.append(seg.obj_pos)
+        R_grp.append(seg.R_grp)
+        grp_pos.append(seg.grp_pos)
+        modes += seg.modes
+        names += [seg.gf.key] * len(seg.modes)
+    if status is PlanStatus.SOLVED and segments:
+        waypoints: WaypointTable | tuple = WaypointTable(
+            tuple(modes),
+            tuple(names),
+            np.concatenate(obj_pos),
+            quaternion_from_matrix(np.concatenate(R_obj)),
+            np.concatenate(grp_pos),
+            quaternion_from_matrix(np.concatenate(R_grp)),
+        )
+    else:
+        waypoints = ()
     rotation, translation = motion_stats(segments)
     s = ctx.settings
     stats = {
@@ -78,7 +89,7 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
             "max_normal_force": float(s.max_normal_force) if np.isfinite(s.max_normal_force) else None,
         },
         grasps=grasps,
-        waypoints=tuple(waypoints) if status is PlanStatus.SOLVED else (),
+        waypoints=waypoints,
         stats=stats,
     )
 

@@ -8,14 +8,12 @@ grid is searched by the compiled dynamic programme of :mod:`._gridsearch`."""
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.rotations import matrix_from_axis_angle
 from .mechanics import pivot_plane
-from .onegrasp import GraspFrame, Limits, Motion, OneGraspResult, held_ok, rolling_motion, tilt_of
+from .onegrasp import GraspFrame, Limits, Motion, OneGraspResult, held_ok
 
 __all__ = ["exact_goal_reached", "plan_pivoting"]
 
@@ -121,16 +119,12 @@ def _start_refusal(ctx, gf: GraspFrame, R_s, G_s, theta_s: float, lim: Limits) -
 
 def _grid_rows(gf: GraspFrame, n: np.ndarray, G_s: np.ndarray, lim: Limits) -> _GridRows | None:
     """The rows within the tilt band (None when there are none)."""
-    all_rows = np.arange(-180, 180)
-    band_all = tilt_of(matrix_from_axis_angle(n, all_rows * _DEG) @ G_s) <= lim.tilt + 1e-9
-    inside = np.flatnonzero(band_all)
-    if len(inside) == 0:
+    from ._gridsearch import grid_rows
+
+    lo, band, low_off = grid_rows(np.ascontiguousarray(n, dtype=float), G_s, gf.corners, float(lim.tilt))
+    if lo < 0:
         return None
-    lo, hi = int(inside.min()), int(inside.max())
-    rows = all_rows[lo : hi + 1]
-    R_psi = matrix_from_axis_angle(n, rows * _DEG) @ G_s  # (r, 3, 3) gripper per row
-    low_off = (R_psi @ gf.corners.T)[:, 2, :].min(axis=1)
-    return _GridRows(rows, lo, band_all[lo : hi + 1], low_off, 180 - lo)
+    return _GridRows(np.arange(lo - 180, lo - 180 + len(band)), lo, band, low_off, 180 - lo)
 
 
 def _grid_records(ctx, gf: GraspFrame, n, plane, R_s, R_f, F_f, lim: Limits, gravity_ok: bool):
@@ -271,40 +265,29 @@ def _no_path(found: _Found, gravity_ok: bool, delta: float, goal_table) -> OneGr
     return OneGraspResult(None, f"gripper rotation planning: {why}", "middle")
 
 
+_MODES = ("pivot", "roll")
+
+
 def _motion(best: tuple, i0: int, n, R_s, G_s, R_f, F_f, G_f, goal_table) -> OneGraspResult:
     """The path's object and gripper rotations, stage 1 then stage 2, with their modes."""
+    from ._gridsearch import roll_rotations, stage_one
+
     d, j, r, goal_psi, pre, post, feasible, stable, R_goal = best
     if goal_table is not None:
         R_f = R_goal  # the placement, turned to the yaw this path rolls to
-    cells = _backtrack(j, r, d, pre, post, feasible, stable)
-    phis = np.array([cj for cj, _ in cells], dtype=float) * d
-    psis = np.array([ci - i0 for _, ci in cells], dtype=float)
-    modes = ["pivot"]
-    for (j0, r0), (j1, r1) in itertools.pairwise(cells):
-        # A step that turns gripper and object together is a roll only where the grid
-        # forces it (a column that is not stable); between stable columns it is a pivot
-        # whose gripper follows the object, so a pivot run ends only where the grid
-        # allows it to end (see _gridsearch.grid_search).
-        forced = not (stable[j0] and stable[j1])
-        modes.append("roll" if (j1 - j0) == 1 and (r1 - r0) == d and forced else "pivot")
-    if abs(goal_psi - psis[-1]) > 1e-9:  # the last fraction of a degree, pivoting
-        phis = np.append(phis, phis[-1])
-        psis = np.append(psis, goal_psi)
-        modes.append("pivot")
-    R1 = matrix_from_axis_angle(n, phis * _DEG) @ R_s
-    G1 = matrix_from_axis_angle(n, psis * _DEG) @ G_s
+    cells = _backtrack_cells(j, r, d, pre, post, feasible, stable)
+    # A pivot run ends only where the grid allows it to end (see _gridsearch.grid_search).
+    R1, G1, rolls, turned = stage_one(cells, d, i0, float(goal_psi), stable, n, R_s, G_s)
     if goal_table is not None:
         F_f = R1[-1].T @ G1[-1]  # released at the relative angle the path ends with
-    R2, G2, angle2 = rolling_motion(R1[-1], R_f, F_f)
+    R2, angle2 = roll_rotations(R1[-1], np.ascontiguousarray(R_f), _DEG)
     R_obj = np.concatenate([R1, R2[1:]])
-    R_grp = np.concatenate([G1, G2[1:]])
+    R_grp = np.concatenate([G1, R2[1:] @ F_f])
     if len(R2) > 1 and G_f is not None and goal_table is None:
         R_grp[-1] = G_f
-    modes += ["roll"] * (len(R2) - 1)
-    # State 0 takes the mode of the motion that leaves it.
-    modes[0] = modes[1] if len(modes) > 1 else "roll"
-    rotation = float(np.abs(np.diff(psis)).sum() + np.degrees(angle2))
-    return OneGraspResult(Motion(R_obj, R_grp, tuple(modes)), gripper_rotation_deg=rotation)
+    modes = tuple(_MODES[int(v)] for v in rolls) + ("roll",) * (len(R2) - 1)
+    rotation = float(turned + np.degrees(angle2))
+    return OneGraspResult(Motion(R_obj, R_grp, modes), gripper_rotation_deg=rotation)
 
 
 def exact_goal_reached(delta: float, goal_table) -> bool:
@@ -322,32 +305,16 @@ def _lookup(table: np.ndarray, frac: float) -> np.ndarray:
     return t & np.roll(t, -1)
 
 
-def _backtrack(j, i, d, pre, post, feasible, stable):
-    """Walk the cost tables back from the goal cell to a zero-cost start cell."""
-    n_rows = feasible.shape[1]
-    cells = [(j, i)]
-    guard = 0
-    while not (j == 0 and pre[0, i] == 0.0):
-        guard += 1
-        if guard > 10_000_000:  # pragma: no cover - a broken table would loop
-            raise RuntimeError("gripper rotation path reconstruction did not terminate")
-        if post[j, i] < pre[j, i]:  # reached by turning the gripper within the column
-            for k in (i - 1, i + 1):
-                if 0 <= k < n_rows and feasible[j, k] and post[j, k] + 1.0 == post[j, i]:
-                    i = k
-                    break
-            else:  # pragma: no cover
-                raise RuntimeError("inconsistent cost table (column)")
-        else:
-            if stable[j - 1] and stable[j]:
-                for k in (i, i - 1, i + 1):
-                    if 0 <= k < n_rows and post[j - 1, k] + abs(i - k) == pre[j, i]:
-                        i = k
-                        break
-                else:  # pragma: no cover
-                    raise RuntimeError("inconsistent cost table (pivot)")
-            else:
-                i = i - d
-            j -= 1
-        cells.append((j, i))
-    return cells[::-1]
+def _backtrack_cells(j, i, d, pre, post, feasible, stable) -> np.ndarray:
+    """The path's cells ``(m, 2)``, walked back through the cost tables to a start cell."""
+    from ._gridsearch import backtrack
+
+    cells = backtrack(int(j), int(i), int(d), pre, post, feasible, stable)
+    if len(cells) == 0:  # pragma: no cover - a broken table
+        raise RuntimeError("gripper rotation path reconstruction failed: inconsistent cost table")
+    return cells
+
+
+def _backtrack(j, i, d, pre, post, feasible, stable) -> list[tuple[int, int]]:
+    """:func:`_backtrack_cells` as a list of ``(column, row)``."""
+    return [(int(a), int(b)) for a, b in _backtrack_cells(j, i, d, pre, post, feasible, stable)]

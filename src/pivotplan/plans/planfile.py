@@ -26,6 +26,7 @@ import numpy as np
 from ..errors import PivotplanError
 from ..geometry.rotations import matrix_from_quaternion
 from .modes import HELD_MODES, MODES
+from .waypoints import Waypoint, WaypointTable
 
 __all__ = [
     "HELD_MODES",
@@ -37,6 +38,7 @@ __all__ = [
     "PlanGrasp",
     "PlanStatus",
     "Waypoint",
+    "WaypointTable",
     "load_plan_mesh",
 ]
 
@@ -53,28 +55,6 @@ class PlanStatus(enum.StrEnum):
     SOLVED = "solved"
     INFEASIBLE = "infeasible"
     ERROR = "error"
-
-
-@dataclass(frozen=True, eq=False)
-class Waypoint:
-    """One state of a plan (world frame, metres, ``[w, x, y, z]`` quaternions)."""
-
-    mode: str
-    grasp: str | None
-    object_pos: np.ndarray
-    object_quat_wxyz: np.ndarray
-    gripper_pos: np.ndarray
-    gripper_quat_wxyz: np.ndarray
-
-    def to_dict(self) -> dict:
-        return {
-            "mode": self.mode,
-            "grasp": self.grasp,
-            "object_pos": [round(float(v), 9) for v in self.object_pos],
-            "object_quat_wxyz": [round(float(v), 9) for v in self.object_quat_wxyz],
-            "gripper_pos": [round(float(v), 9) for v in self.gripper_pos],
-            "gripper_quat_wxyz": [round(float(v), 9) for v in self.gripper_quat_wxyz],
-        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,7 +91,9 @@ class Plan:
     settings : dict
         ``tilt_limit_deg``, ``friction_table``, ``workspace_min``, ``workspace_max``.
     grasps : dict of str to PlanGrasp
-    waypoints : tuple of Waypoint
+    waypoints : tuple of Waypoint, or WaypointTable
+        A sequence of :class:`Waypoint` either way; the planner gives a
+        :class:`WaypointTable` (arrays, waypoints made when asked for).
     stats : dict
         ``planning_ms``, ``grasp_changes``, ``breaking_contacts``,
         ``gripper_rotation_deg``, ``gripper_translation``.
@@ -155,7 +137,7 @@ class Plan:
             "object": self.object,
             "settings": self.settings,
             "grasps": {k: g.to_dict() for k, g in self.grasps.items()},
-            "waypoints": [w.to_dict() for w in self.waypoints],
+            "waypoints": _waypoint_dicts(self.waypoints),
             "stats": self.stats,
         }
 
@@ -254,11 +236,17 @@ class Plan:
 
     def gripper_poses(self) -> np.ndarray:
         """``T_world_gripper`` of every waypoint, ``(n, 4, 4)``."""
-        return _poses([w.gripper_pos for w in self.waypoints], [w.gripper_quat_wxyz for w in self.waypoints])
+        t = self.waypoints
+        if isinstance(t, WaypointTable):
+            return _poses(t.gripper_pos, t.gripper_quat_wxyz)
+        return _poses([w.gripper_pos for w in t], [w.gripper_quat_wxyz for w in t])
 
     def object_poses(self) -> np.ndarray:
         """``T_world_object`` of every waypoint, ``(n, 4, 4)``."""
-        return _poses([w.object_pos for w in self.waypoints], [w.object_quat_wxyz for w in self.waypoints])
+        t = self.waypoints
+        if isinstance(t, WaypointTable):
+            return _poses(t.object_pos, t.object_quat_wxyz)
+        return _poses([w.object_pos for w in t], [w.object_quat_wxyz for w in t])
 
     def open_hand_corners(self, k: int) -> np.ndarray | None:
         """The open hand's boxes on the free motion into waypoint ``k``, as their corners in
@@ -429,7 +417,13 @@ def load_plan_mesh(plan: Plan, cache: dict | None = None) -> tuple[np.ndarray, n
     return cache[key]
 
 
-def _poses(pos: list, quat_wxyz: list) -> np.ndarray:
+def _waypoint_dicts(waypoints) -> list[dict]:
+    if isinstance(waypoints, WaypointTable):
+        return waypoints.to_dicts()
+    return [w.to_dict() for w in waypoints]
+
+
+def _poses(pos, quat_wxyz) -> np.ndarray:
     """Poses ``(n, 4, 4)`` of positions ``(n, 3)`` and unit quaternions ``(n, 4)``."""
     T = np.zeros((len(pos), 4, 4))
     if len(pos):
