@@ -31,7 +31,9 @@ def _motion(plan) -> tuple[str, np.ndarray]:
     """The plan's modes and grasps as text, and its poses ``(n, 14)``: object position and
     quaternion, gripper position and quaternion."""
     text = " ".join(f"{w.mode}:{w.grasp}" for w in plan.waypoints)
-    poses = [[*w.object_pos, *w.object_quat_wxyz, *w.gripper_pos, *w.gripper_quat_wxyz] for w in plan.waypoints]
+    poses = [
+        [*w.object_pos, *w.object_quat_wxyz, *w.gripper_pos, *w.gripper_quat_wxyz] for w in plan.waypoints
+    ]
     return text, np.array(poses, dtype=float).reshape(-1, 14)
 
 

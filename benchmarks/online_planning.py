@@ -45,7 +45,9 @@ def _tree(rev: str) -> Path:
     ).stdout.strip()
     root = Path.home() / ".cache" / "pivotplan-bench" / full[:12]
     if not (root / "src" / "pivotplan" / "__init__.py").exists():
-        blob = subprocess.run(["git", "-C", str(REPO), "archive", full, "src"], check=True, capture_output=True)
+        blob = subprocess.run(
+            ["git", "-C", str(REPO), "archive", full, "src"], check=True, capture_output=True
+        )
         root.mkdir(parents=True, exist_ok=True)
         with tarfile.open(fileobj=BytesIO(blob.stdout)) as tar:
             tar.extractall(root, filter="data")
@@ -106,10 +108,12 @@ def _stats(rows: list[dict], key: str = "ms") -> str:
 def _compare(planners: list[str], rows: dict, poses: dict) -> None:
     """How many statuses and solved plans differ between the two trees: a plan differs when
     its modes or grasps do, or a pose number by more than 1e-9 (metres, quaternion units)."""
-    (la, ra), (lb, rb) = rows.items()
+    ra, rb = rows.values()
     pa, pb = poses.values()
-    print("\n| planner | status changed | solved plans changed | of which more gripper rotation | "
-          "largest pose difference of the others |")
+    print(
+        "\n| planner | status changed | solved plans changed | of which more gripper rotation | "
+        "largest pose difference of the others |"
+    )
     print("|---|---|---|---|---|")
     for planner in planners:
         pairs = [(x, y) for x, y in zip(ra, rb, strict=True) if x["planner"] == planner]
@@ -153,8 +157,10 @@ def main() -> None:
             print(f"planning with the {label} code ({src})", file=sys.stderr, flush=True)
             rows[label], poses[label] = _run(src, job, Path(tmp) / f"{len(rows)}.jsonl", core)
     n = len(next(iter(rows.values())))
-    print(f"\n{n // len(args.planners.split(','))} problems per planner, {len(items)} objects "
-          f"({'1 m cube' if args.size == 'unit' else 'file size'}), one core (cpu {core})\n")
+    print(
+        f"\n{n // len(args.planners.split(','))} problems per planner, {len(items)} objects "
+        f"({'1 m cube' if args.size == 'unit' else 'file size'}), one core (cpu {core})\n"
+    )
     print("| planner | code | solved | median ms | p95 ms | max ms | CPU median ms |")
     print("|---|---|---|---|---|---|---|")
     for planner in args.planners.split(","):

@@ -139,3 +139,54 @@ def test_a_height_error_is_absorbed_by_a_small_turn_only_with_lever():
     assert absorbs_height_error([0.0235], [h], 0.002, 89.0)[0]
     # No error: any lever will do.
     assert absorbs_height_error([1e-9], [h], 0.0, 5.0)[0]
+
+
+@pytest.mark.parametrize("robust", [True, False])
+def test_compiled_slide_tests_agree_with_the_mechanics_formulas(rng, robust):
+    # The top level's compiled Theorem 2 tests (``_positions.slide_tests``) against
+    # contact_sets and jam_vectors, state by state, on a run of pivots about two axes
+    # (two planes) with a roll between them.
+    from pivotplan.geometry.rotations import matrix_from_axis_angle
+    from pivotplan.model.hull import build_hulls
+    from pivotplan.planning._positions import pivot_vertices, slide_tests
+    from pivotplan.planning.mechanics import contact_sets, hull_edges, jam_vectors
+
+    from .conftest import random_rotation
+
+    pts = rng.normal(size=(300, 3)) * [0.04, 0.03, 0.02]
+    h = build_hulls(pts, 0.004)
+    edges = hull_edges(h.simplified_faces).astype(np.int64)
+    x_obj, center = np.array([0.0, 1.0, 0.0]), np.array([0.001, 0.0, 0.002])
+    R0, R1 = random_rotation(rng), random_rotation(rng)
+    run = lambda R: matrix_from_axis_angle(R @ x_obj, np.radians(np.arange(12))) @ R  # noqa: E731
+    R = np.concatenate([run(R0), run(R1)])
+    pivot = np.ones(len(R), dtype=bool)
+    pivot[[0, 12]] = False  # state 12: rolled into (a new axis)
+    tie = 1e-5 * 0.1
+    slide, jam = slide_tests(R, pivot, x_obj, center, h.simplified_vertices, edges, h.hausdorff, robust, tie)
+    assert not slide[0] and not slide[12] and slide[pivot].all()
+    for k in np.flatnonzero(pivot):
+        axis = R[k - 1] @ x_obj
+        first = R[0 if k < 12 else 12] @ x_obj  # the plane of the run
+        plane = pivot_plane(first)
+        cs = contact_sets(
+            (h.simplified_vertices @ R[k - 1].T)[None],
+            plane,
+            h.hausdorff,
+            edges=edges,
+            robust=robust,
+            tie=tie,
+        )
+        q = R[k - 1] @ center
+        want = jam_vectors(np.array([q @ plane.x]), np.array([q @ plane.y]), cs, plane, first)[0]
+        np.testing.assert_allclose(jam[k], want, atol=1e-12)
+        assert np.allclose(axis, first, atol=1e-9)
+    # The corner each motion turns about: of the vertices lowest at k (within the tie),
+    # the one lowest at k + 1.
+    contact, z_off = pivot_vertices(R, h.vertices, 1e-9)
+    z = R[:, 2, :] @ h.vertices.T
+    np.testing.assert_allclose(z_off, z.min(axis=1))
+    np.testing.assert_array_equal(contact[-1], h.vertices[np.argmin(z[-1])])
+    for k in range(len(R) - 1):
+        on = z[k] <= z_off[k] + 1e-9 + 1e-12 * (1 + abs(z_off[k]))
+        assert np.isclose(contact[k] @ R[k + 1, 2], z[k + 1][on].min(), atol=0, rtol=0)

@@ -107,7 +107,7 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
 def _compile() -> None:
     """Call every kernel once on tiny inputs of the planner's argument types."""
     from ._gridsearch import backtrack, grid_rows, grid_search, roll_rotations, stage_one
-    from ._positions import integrate_positions
+    from ._positions import integrate_positions, pivot_vertices, slide_tests
 
     eye = np.eye(3)
     v3 = np.array([1.0, 0.0, 0.0])
@@ -148,6 +148,18 @@ def _compile() -> None:
     del path
     grid_rows(v3, eye, np.zeros((1, 3)), 0.5)
     roll_rotations(eye, eye, 0.1)
+    pivot_vertices(np.stack([eye, eye]), np.zeros((1, 3)), 0.0)
+    slide_tests(
+        np.stack([eye, eye]),
+        np.ones(2, dtype=bool),
+        v3,
+        v3,
+        np.zeros((2, 3)),
+        np.zeros((1, 2), dtype=np.int64),
+        0.0,
+        True,
+        0.0,
+    )
     integrate_positions(
         np.stack([eye, eye]),
         np.zeros((2, 3)),

@@ -90,44 +90,108 @@ def rolling_feasible(
     """
     axis, angle = relative_axis_angle(R_a, R_f)
     n = max(1, int(math.ceil(angle / step - 1e-9)))
+    rows = np.empty((n + 1, 3))
+    heights = np.empty(n + 1)
+    known = np.zeros(2, dtype=np.int64)
+    code = _roll_code(
+        R_a,
+        axis,
+        angle,
+        n,
+        F_f,
+        hull,
+        center,
+        rows,
+        heights,
+        known,
+        corners,
+        cos_tilt,
+        clearance,
+        z_min,
+        z_max,
+        hausdorff,
+    )
+    return code, angle
+
+
+@njit(cache=True)
+def _roll_rows(R_a, axis, angle, n, rows, filled, upto):
+    """Rows ``filled .. upto`` of the roll's table: ``rows[k]`` is the third row of
+    ``Rot(axis, angle k / n) @ R_a`` (the world z of object-frame directions at step k).
+    Returns the new count of known rows."""
     ax, ay, az = axis[0], axis[1], axis[2]
-    # Only world z matters: the third row of R(t) = Rot(axis, t) R_a, and of R(t) F_f.
-    rz = np.empty(3)
+    for k in range(filled, upto + 1):
+        ang = angle * k / n
+        cs = math.cos(ang)
+        sn = math.sin(ang)
+        tt = 1.0 - cs
+        k0 = az * ax * tt - ay * sn
+        k1 = az * ay * tt + ax * sn
+        k2 = cs + az * az * tt
+        for c in range(3):
+            rows[k, c] = k0 * R_a[0, c] + k1 * R_a[1, c] + k2 * R_a[2, c]
+    return max(filled, upto + 1)
+
+
+@njit(cache=True)
+def _roll_code(
+    R_a,
+    axis,
+    angle,
+    n,
+    F_f,
+    hull,
+    center,
+    rows,
+    heights,
+    known,
+    corners,
+    cos_tilt,
+    clearance,
+    z_min,
+    z_max,
+    hausdorff,
+):
+    """:func:`rolling_feasible` on the roll ``Rot(axis, angle k / n) @ R_a``, k = 0..n.
+
+    What depends on the object's roll only, not on the gripper, is computed once, the
+    first time a step needs it, and kept for the other gripper angles tried on the same
+    roll: the step's rotation row (``rows``, of :func:`_roll_rows`) and the gripper
+    origin's height with P^ resting on the table (``heights``). ``known`` (2,) counts
+    the steps of each that are known (updated).
+    Returns the code: 0 ok, 1 tilt, 2 table, 3 workspace height.
+    """
     gz = np.empty(3)
     for pass_ in range(2):  # tilt first: no geometry needed, and the usual failure
         for k in range(n + 1):
-            ang = angle * k / n
-            cs = math.cos(ang)
-            sn = math.sin(ang)
-            tt = 1.0 - cs
-            k0 = az * ax * tt - ay * sn
-            k1 = az * ay * tt + ax * sn
-            k2 = cs + az * az * tt
+            if k >= known[0]:
+                known[0] = _roll_rows(R_a, axis, angle, n, rows, known[0], k)
             for c in range(3):
-                rz[c] = k0 * R_a[0, c] + k1 * R_a[1, c] + k2 * R_a[2, c]
-            for c in range(3):
-                gz[c] = rz[0] * F_f[0, c] + rz[1] * F_f[1, c] + rz[2] * F_f[2, c]
+                gz[c] = rows[k, 0] * F_f[0, c] + rows[k, 1] * F_f[1, c] + rows[k, 2] * F_f[2, c]
             if pass_ == 0:
                 if -gz[2] < cos_tilt - 1e-12:
-                    return 1, angle
+                    return 1
                 continue
-            zc = rz[0] * center[0] + rz[1] * center[1] + rz[2] * center[2]
-            zmin_obj = _INF
-            for v in range(hull.shape[0]):
-                zv = rz[0] * hull[v, 0] + rz[1] * hull[v, 1] + rz[2] * hull[v, 2]
-                if zv < zmin_obj:
-                    zmin_obj = zv
-            h = zc - zmin_obj
+            if k >= known[1]:  # k == known[1]: the steps are visited in order
+                zc = rows[k, 0] * center[0] + rows[k, 1] * center[1] + rows[k, 2] * center[2]
+                zmin_obj = _INF
+                for v in range(hull.shape[0]):
+                    zv = rows[k, 0] * hull[v, 0] + rows[k, 1] * hull[v, 1] + rows[k, 2] * hull[v, 2]
+                    if zv < zmin_obj:
+                        zmin_obj = zv
+                heights[k] = zc - zmin_obj
+                known[1] = k + 1
+            h = heights[k]
             low = _INF
             for q in range(corners.shape[0]):
                 zz = gz[0] * corners[q, 0] + gz[1] * corners[q, 1] + gz[2] * corners[q, 2]
                 if zz < low:
                     low = zz
             if h + low < clearance - 1e-12:
-                return 2, angle
+                return 2
             if h < z_min - 1e-12 or h + hausdorff > z_max + 1e-12:
-                return 3, angle
-    return 0, angle
+                return 3
+    return 0
 
 
 @njit(cache=True)
@@ -498,6 +562,12 @@ def grid_search(cells, geom, lim, start):
     F = np.empty((3, 3))
     R_goal = R_f.copy()
     tried = np.zeros(nr, dtype=np.bool_)
+    # Scratch of the goal set's rolls (grown when a roll needs more steps).
+    a_t = np.empty(1)
+    b_t = np.empty(1)
+    rows_t = np.empty((1, 3))
+    heights = np.empty(1)
+    known = np.zeros(2, dtype=np.int64)
     for j in range(J1):
         # stable[j] (the grid's pivot columns): the height error turns the object by at
         # most max_swing here, every column it may turn into is stable (basic), and
@@ -607,24 +677,14 @@ def grid_search(cells, geom, lim, start):
         if cmin + roll_t >= best:
             continue
         n_t = max(1, int(math.ceil(angle_t / step - 1e-9)))
-        a_t = np.empty(n_t + 1)
-        b_t = np.empty(n_t + 1)
+        if heights.shape[0] < n_t + 1:
+            a_t = np.empty(n_t + 1)
+            b_t = np.empty(n_t + 1)
+            rows_t = np.empty((n_t + 1, 3))
+            heights = np.empty(n_t + 1)
+        known[0] = 0  # nothing known of this column's roll yet (made when first needed)
+        known[1] = 0
         Rj = R_col[j]
-        ax, ay, az = axis_t[0], axis_t[1], axis_t[2]
-        for k in range(n_t + 1):
-            ang = angle_t * k / n_t
-            cs = math.cos(ang)
-            sn = math.sin(ang)
-            tt = 1.0 - cs
-            # third row of the rotation about axis_t by ang (Rodrigues), times R_col[j]
-            k0 = az * ax * tt - ay * sn
-            k1 = az * ay * tt + ax * sn
-            k2 = cs + az * az * tt
-            r0 = k0 * Rj[0, 0] + k1 * Rj[1, 0] + k2 * Rj[2, 0]
-            r1 = k0 * Rj[0, 1] + k1 * Rj[1, 1] + k2 * Rj[2, 1]
-            r2 = k0 * Rj[0, 2] + k1 * Rj[1, 2] + k2 * Rj[2, 2]
-            a_t[k] = r0 * ref[0] + r1 * ref[1] + r2 * ref[2]
-            b_t[k] = r0 * side[0] + r1 * side[1] + r2 * side[2]
         for i in range(nr):
             tried[i] = False
         while True:
@@ -640,6 +700,11 @@ def grid_search(cells, geom, lim, start):
             if not (pivot_end_ok or ((j == 0 or not stable[j - 1]) and pre[j, r] == rc)):
                 continue
             reached += 1
+            if known[0] == 0:  # the roll's rows, and the tilt table on them
+                known[0] = _roll_rows(Rj, axis_t, angle_t, n_t, rows_t, 0, n_t)
+                for k in range(n_t + 1):
+                    a_t[k] = rows_t[k, 0] * ref[0] + rows_t[k, 1] * ref[1] + rows_t[k, 2] * ref[2]
+                    b_t[k] = rows_t[k, 0] * side[0] + rows_t[k, 1] * side[1] + rows_t[k, 2] * side[2]
             theta = theta0 + (r - row0) - d * j
             ct = math.cos(theta * math.pi / 180.0)
             st = math.sin(theta * math.pi / 180.0)
@@ -652,20 +717,25 @@ def grid_search(cells, geom, lim, start):
                 code2 = 1
                 continue
             _frame(theta, x_obj, ref, side, F)
-            code, angle = rolling_feasible(
-                R_col[j],
-                R_t,
+            code = _roll_code(
+                Rj,
+                axis_t,
+                angle_t,
+                n_t,
                 F,
                 hull,
-                hausdorff,
-                corners,
                 center,
+                rows_t,
+                heights,
+                known,
+                corners,
                 cos_tilt,
                 clearance,
                 z_min,
                 z_max,
-                step,
+                hausdorff,
             )
+            angle = angle_t
             if code != 0:
                 code2 = code
                 continue

@@ -88,3 +88,172 @@ def integrate_positions(
                 t[k, 0] += dx * f
                 t[k, 1] += dy * f
     return t
+
+
+@njit(cache=True)
+def pivot_vertices(R, hull, tie):
+    """The hull vertex each motion turns about, and each state's lowest height
+    (``cartesian._pivot_vertices``, compiled): ``(n, 3)`` and ``(n,)``."""
+    n = R.shape[0]
+    nv = hull.shape[0]
+    z = np.empty((n, nv))
+    z_off = np.empty(n)
+    kmin = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        best = np.inf
+        arg = 0
+        for v in range(nv):
+            zz = R[k, 2, 0] * hull[v, 0] + R[k, 2, 1] * hull[v, 1] + R[k, 2, 2] * hull[v, 2]
+            z[k, v] = zz
+            if zz < best:
+                best = zz
+                arg = v
+        z_off[k] = best
+        kmin[k] = arg
+    for k in range(n - 1):
+        # Of the vertices within tie of the lowest at k, the one lowest at k + 1.
+        band = z_off[k] + tie + 1e-12 * (1.0 + abs(z_off[k]))
+        best = np.inf
+        arg = 0
+        for v in range(nv):
+            if z[k, v] <= band and z[k + 1, v] < best:
+                best = z[k + 1, v]
+                arg = v
+        kmin[k] = arg
+    contact = np.empty((n, 3))
+    for k in range(n):
+        for c in range(3):
+            contact[k, c] = hull[kmin[k], c]
+    return contact, z_off
+
+
+@njit(cache=True)
+def _plane(axis):
+    """``mechanics.pivot_plane``: the plane's x, y (world) and s = |axis x Z|."""
+    cx, cy = axis[1], -axis[0]
+    s = math.sqrt(cx * cx + cy * cy)
+    x = np.zeros(3)
+    y = np.zeros(3)
+    if s < 1e-9:
+        x[0] = 1.0
+        y[1] = 1.0
+        return x, y, 0.0
+    x[0] = cx / s
+    x[1] = cy / s
+    y[0] = -axis[2] * axis[0]
+    y[1] = -axis[2] * axis[1]
+    y[2] = 1.0 - axis[2] * axis[2]
+    ny = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
+    for c in range(3):
+        y[c] /= ny
+    return x, y, s
+
+
+@njit(cache=True)
+def _contact_box(Rk, P_hat, edges, px_dir, py_dir, hausdorff, robust, tie):
+    """``mechanics.contact_sets`` for one rotation: (x_lo, x_hi, y_lo, y_hi) in the plane."""
+    nv = P_hat.shape[0]
+    z = np.empty(nv)
+    px = np.empty(nv)
+    py = np.empty(nv)
+    a = np.inf
+    for v in range(nv):
+        w0 = Rk[0, 0] * P_hat[v, 0] + Rk[0, 1] * P_hat[v, 1] + Rk[0, 2] * P_hat[v, 2]
+        w1 = Rk[1, 0] * P_hat[v, 0] + Rk[1, 1] * P_hat[v, 1] + Rk[1, 2] * P_hat[v, 2]
+        w2 = Rk[2, 0] * P_hat[v, 0] + Rk[2, 1] * P_hat[v, 1] + Rk[2, 2] * P_hat[v, 2]
+        z[v] = w2
+        px[v] = w0 * px_dir[0] + w1 * px_dir[1] + w2 * px_dir[2]
+        py[v] = w0 * py_dir[0] + w1 * py_dir[1] + w2 * py_dir[2]
+        a = min(a, w2)
+    with_edges = robust and edges.shape[0] > 0
+    if with_edges:
+        level = a + hausdorff + max(tie, 0.0)
+    else:
+        level = a + (hausdorff if robust else 0.0) + max(tie, 0.0) + 1e-12 * (1.0 + abs(a))
+    x_lo = np.inf
+    x_hi = -np.inf
+    y_lo = np.inf
+    y_hi = -np.inf
+    for v in range(nv):
+        if z[v] <= level:
+            x_lo = min(x_lo, px[v])
+            x_hi = max(x_hi, px[v])
+            y_lo = min(y_lo, py[v])
+            y_hi = max(y_hi, py[v])
+    r = hausdorff if robust else 0.0
+    if with_edges:
+        for e in range(edges.shape[0]):
+            i = edges[e, 0]
+            j = edges[e, 1]
+            if (z[i] <= level) != (z[j] <= level):
+                f = min(1.0, max(0.0, (level - z[i]) / (z[j] - z[i])))
+                cx = px[i] + f * (px[j] - px[i])
+                cy = py[i] + f * (py[j] - py[i])
+                x_lo = min(x_lo, cx)
+                x_hi = max(x_hi, cx)
+                y_lo = min(y_lo, cy)
+                y_hi = max(y_hi, cy)
+    return x_lo - r, x_hi + r, y_lo - r, y_hi + r
+
+
+@njit(cache=True)
+def slide_tests(R_obj, pivot, x_obj, grasp_center, P_hat, edges, hausdorff, robust, tie):
+    """Which states' pivot motions may slide, ``(n,)`` bool, and their jam vectors
+    ``(n, 4, 3)`` (``cartesian._slide_tests``, compiled).
+
+    ``pivot[k]``: the motion into state k is a pivot. Each is judged (Theorem 2,
+    robustly) at the state it starts from, k - 1, in the pivot plane of its run: states
+    whose grasp axes agree to 1e-9 share the plane of the first of them.
+    """
+    n = R_obj.shape[0]
+    slide = np.zeros(n, dtype=np.bool_)
+    jam = np.zeros((n, 4, 3))
+    keys = np.empty((n, 3))  # rounded axis of each group's first state
+    firsts = np.empty(n, dtype=np.int64)
+    n_groups = 0
+    axis = np.empty(3)
+    key = np.empty(3)
+    for k in range(1, n):
+        if not pivot[k]:
+            continue
+        s0 = k - 1  # the state the motion starts from
+        for r in range(3):
+            axis[r] = R_obj[s0, r, 0] * x_obj[0] + R_obj[s0, r, 1] * x_obj[1] + R_obj[s0, r, 2] * x_obj[2]
+            key[r] = np.rint(axis[r] * 1e9) / 1e9
+        g = -1
+        for q in range(n_groups):
+            if keys[q, 0] == key[0] and keys[q, 1] == key[1] and keys[q, 2] == key[2]:
+                g = q
+                break
+        if g < 0:
+            g = n_groups
+            keys[g, :] = key
+            firsts[g] = s0
+            n_groups += 1
+        f = firsts[g]
+        a0 = np.empty(3)
+        for r in range(3):
+            a0[r] = R_obj[f, r, 0] * x_obj[0] + R_obj[f, r, 1] * x_obj[1] + R_obj[f, r, 2] * x_obj[2]
+        pxd, pyd, _ = _plane(a0)
+        x_lo, x_hi, y_lo, y_hi = _contact_box(R_obj[s0], P_hat, edges, pxd, pyd, hausdorff, robust, tie)
+        qx = 0.0
+        qy = 0.0
+        for r in range(3):
+            qr = (
+                R_obj[s0, r, 0] * grasp_center[0]
+                + R_obj[s0, r, 1] * grasp_center[1]
+                + R_obj[s0, r, 2] * grasp_center[2]
+            )
+            qx += qr * pxd[r]
+            qy += qr * pyd[r]
+        xs = (x_lo - qx, x_hi - qx, x_lo - qx, x_hi - qx)
+        ys = (y_lo - qy, y_lo - qy, y_hi - qy, y_hi - qy)
+        for c in range(4):
+            d0 = xs[c] * pxd[0] + ys[c] * pyd[0]
+            d1 = xs[c] * pxd[1] + ys[c] * pyd[1]
+            d2 = xs[c] * pxd[2] + ys[c] * pyd[2]
+            jam[k, c, 0] = a0[1] * d2 - a0[2] * d1
+            jam[k, c, 1] = a0[2] * d0 - a0[0] * d2
+            jam[k, c, 2] = a0[0] * d1 - a0[1] * d0
+        slide[k] = True
+    return slide, jam

@@ -15,8 +15,6 @@ from typing import cast
 
 import numpy as np
 
-from .mechanics import contact_sets, jam_vectors, pivot_plane
-
 # A slide is planned only where the normal force while sliding stays within 1/0.25 = 4
 # times the static one (see mechanics.jam_vectors): close to a jam, small errors in
 # friction or contact would make it one.
@@ -32,41 +30,6 @@ class Placed:
     object_pos: np.ndarray | None  # (n, 3)
     gripper_pos: np.ndarray | None  # (n, 3)
     reason: str | None = None
-
-
-def _pivot_vertices(R: np.ndarray, hull: np.ndarray, tie: float):
-    """The hull vertex each motion turns about, and each state's lowest height.
-
-    The motion from state k to k + 1 turns the object about a point that touches the
-    table at k and stays lowest at k + 1: of the vertices within ``tie`` of the lowest
-    at k (a face or an edge on the table has several, equal up to rounding), the one
-    lowest at k + 1. Taking the lowest vertex at k alone lets rounding pick a corner
-    that lifts off, and the corner that stays would be dragged across the table.
-
-    Parameters
-    ----------
-    R : (n, 3, 3) float
-        Object-to-world rotations.
-    hull : (v, 3) float
-        Hull vertices, object frame.
-    tie : float
-        Height band, metres, within which vertices count as resting on the table.
-
-    Returns
-    -------
-    contact : (n, 3) float
-        Object-frame vertex the motion leaving state k turns about (the last state:
-        its lowest vertex).
-    z_off : (n,) float
-        World z of the lowest vertex relative to the object origin.
-    """
-    z = R[:, 2, :] @ hull.T  # (n, v)
-    z_off = z.min(axis=1)
-    k = np.argmin(z, axis=1)
-    if len(R) > 1:
-        touching = z[:-1] <= z_off[:-1, None] + tie + 1e-12 * (1.0 + np.abs(z_off[:-1, None]))
-        k[:-1] = np.argmin(np.where(touching, z[1:], np.inf), axis=1)
-    return hull[k], z_off
 
 
 def place_on_table(
@@ -101,27 +64,39 @@ def place_on_table(
     tie : float
         Height band within which points count as touching the table, metres.
     """
-    hull = ctx.hull_vertices
-    n = len(R_obj)
+    from ._positions import integrate_positions, pivot_vertices, slide_tests
+
+    R_obj = np.ascontiguousarray(R_obj)
     # Which corner a motion turns about is a question of rounding only (a face on the
     # table): a band far below the checker's 1e-6 D, so that the corner taken is one the
     # checker also sees on the table. The stability tests use the wide ``tie``.
-    contact, z_off = _pivot_vertices(R_obj, hull, 1e-9 * float(ctx.diagonal))
-    t = np.zeros((n, 3))
-    m = gf.center
-    t[0, :2] = start_xy - (R_obj[0] @ m)[:2]
-    t[0, 2] = -z_off[0]
+    contact, z_off = pivot_vertices(R_obj, ctx.hull_vertices, 1e-9 * float(ctx.diagonal))
+    m = np.ascontiguousarray(gf.center, dtype=float)
+    t0 = np.empty(3)
+    t0[:2] = start_xy - (R_obj[0] @ m)[:2]
+    t0[2] = -z_off[0]
     centre = (workspace_min[:2] + workspace_max[:2]) / 2.0
-    slide, jam = _slide_tests(ctx, gf, R_obj, modes, hausdorff=hausdorff, robust=robust, tie=tie)
-    from ._positions import integrate_positions
-
+    # slide[k]: the pivot motion from state k - 1 to k may slide, judged (Theorem 2,
+    # robustly) at the state it starts from; jam: its moment directions.
+    pivot = np.fromiter((md == "pivot" for md in modes), dtype=bool, count=len(modes))
+    pivot[0] = False
+    slide, jam = slide_tests(
+        R_obj,
+        pivot,
+        np.ascontiguousarray(gf.x_obj, dtype=float),
+        m,
+        ctx.simplified_vertices,
+        ctx.simplified_edges,
+        float(hausdorff),
+        bool(robust),
+        float(tie),
+    )
     mu_lo, mu_hi = _friction_interval(friction)
-
     t = integrate_positions(
-        np.ascontiguousarray(R_obj),
-        np.ascontiguousarray(contact),
-        np.ascontiguousarray(z_off),
-        np.ascontiguousarray(m, dtype=float),
+        R_obj,
+        contact,
+        z_off,
+        m,
         slide,
         jam,
         float(mu_lo),
@@ -129,7 +104,7 @@ def place_on_table(
         SLIDE_MIN_RATIO,
         np.ascontiguousarray(centre, dtype=float),
         float(slide_step),
-        np.ascontiguousarray(t[0]),
+        t0,
     )
     gripper = np.einsum("nij,j->ni", R_obj, m) + t
     out = np.any((gripper < workspace_min - 1e-9) | (gripper > workspace_max + 1e-9), axis=1)
@@ -142,35 +117,6 @@ def place_on_table(
             f"(at {np.round(gripper[k], 4).tolist()})",
         )
     return Placed(t, gripper)
-
-
-def _slide_tests(
-    ctx, gf, R_obj: np.ndarray, modes: tuple[str, ...], *, hausdorff: float, robust: bool, tie: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Which states' pivot motions may slide, ``(n,)`` bool, and their jam vectors ``(n, 4, 3)``."""
-    n = len(R_obj)
-    m = gf.center
-    # slide[k]: the pivot motion from state k - 1 to k may slide, judged (Theorem 2,
-    # robustly) at the state it starts from.
-    slide = np.zeros(n, dtype=bool)
-    jam = np.zeros((n, 4, 3))
-    pivot = np.array([md == "pivot" for md in modes])
-    pivot[0] = False
-    if pivot.any():
-        idx = np.flatnonzero(pivot) - 1  # the states the pivot motions start from
-        axes = R_obj[idx] @ gf.x_obj
-        # Pivot runs keep the grasp axis fixed: group the states by axis.
-        _, group = np.unique(np.round(axes, 9), axis=0, return_inverse=True)
-        for gid in np.unique(group):
-            sel = idx[group.ravel() == gid]
-            plane = pivot_plane(R_obj[sel[0]] @ gf.x_obj)
-            verts = ctx.simplified_vertices @ R_obj[sel].transpose(0, 2, 1)
-            cs = contact_sets(verts, plane, hausdorff, edges=ctx.simplified_edges, robust=robust, tie=tie)
-            q = R_obj[sel] @ m
-            # Theorem 2 in 3D: the direction of each slide is tested as it is taken.
-            jam[sel + 1] = jam_vectors(q @ plane.x, q @ plane.y, cs, plane, R_obj[sel[0]] @ gf.x_obj)
-            slide[sel + 1] = True
-    return slide, jam
 
 
 def _friction_interval(friction: float | tuple[float, float]) -> tuple[float, float]:

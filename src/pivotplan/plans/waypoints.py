@@ -62,9 +62,14 @@ class WaypointTable(Sequence):
 
     def __post_init__(self) -> None:
         n = len(self.modes)
-        shapes = [a.shape for a in (self.object_pos, self.object_quat_wxyz, self.gripper_pos, self.gripper_quat_wxyz)]
+        shapes = [
+            a.shape
+            for a in (self.object_pos, self.object_quat_wxyz, self.gripper_pos, self.gripper_quat_wxyz)
+        ]
         if len(self.grasps) != n or shapes != [(n, 3), (n, 4), (n, 3), (n, 4)]:
-            raise ValueError(f"waypoint table of {n} modes has {len(self.grasps)} grasps and arrays of shapes {shapes}")
+            raise ValueError(
+                f"waypoint table of {n} modes has {len(self.grasps)} grasps and arrays of shapes {shapes}"
+            )
 
     def __len__(self) -> int:
         return len(self.modes)
