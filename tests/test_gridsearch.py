@@ -158,14 +158,13 @@ def _reference(g: dict):
 
 
 def _check_against_reference(g: dict):
-    (best, j_goal, r_goal, _, pre, post, *_), cells = _run_kernel(g)
+    (best, j_goal, r_goal, _, pre, post, _, _, _, last), cells = _run_kernel(g)
     totals, feasible, stable = _reference(g)
     # The kernel's grid is the one set up (for the columns it reached).
     # (With no usable start cell it returns before the search, after column 0.)
-    reached = np.flatnonzero(np.isfinite(post).any(axis=1))
-    last = int(reached.max()) if len(reached) else 0
-    assert np.array_equal(cells.feasible[: last + 1], feasible[: last + 1])
-    if len(reached):
+    assert last == -1 or np.isfinite(post[last]).any()
+    assert np.array_equal(cells.feasible[: max(last, 0) + 1], feasible[: max(last, 0) + 1])
+    if last >= 0:
         assert np.array_equal(cells.stable[: last + 1], stable[: last + 1])
     if not totals:
         assert best == np.inf and j_goal == -1, (best, j_goal, r_goal)

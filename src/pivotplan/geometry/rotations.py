@@ -10,10 +10,13 @@ rotation ``R(q_a) @ R(q_b)`` (first ``q_b``, then ``q_a``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = [
     "check_quaternion",
+    "cross3",
     "matrix_from_axis_angle",
     "matrix_from_quaternion",
     "perpendicular",
@@ -81,6 +84,8 @@ def matrix_from_quaternion(q_wxyz: np.ndarray) -> np.ndarray:
     (3, 3) or (n, 3, 3) float
     """
     q = np.asarray(q_wxyz, dtype=float)
+    if q.shape == (4,):  # one quaternion: the same arithmetic on Python floats, faster
+        return _matrix_from_one_quaternion(*q.tolist())
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     w, x, y, z = np.moveaxis(q, -1, 0)
     xx, yy, zz = x * x, y * y, z * z
@@ -94,6 +99,27 @@ def matrix_from_quaternion(q_wxyz: np.ndarray) -> np.ndarray:
         axis=-2,
     )
     return R
+
+
+def _matrix_from_one_quaternion(w: float, x: float, y: float, z: float) -> np.ndarray:
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    return np.array(
+        [
+            [1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)],
+            [2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)],
+            [2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)],
+        ]
+    )
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of two ``(3,)`` vectors, the same arithmetic without its overhead."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:

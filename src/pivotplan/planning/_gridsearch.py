@@ -472,9 +472,14 @@ def grid_search(cells, geom, lim, start):
     goal_psi : float
         Gripper angle (degrees from the reference) at the end of stage 1.
     pre, post : (J+1, n) float
-        Cost tables (before and after turning within columns), for backtracking.
+        Cost tables (before and after turning within columns), for backtracking; only
+        the columns up to the last one searched are written.
     reached, stage2_code : int
         Goal cells tried, and the last stage-2 failure code.
+    R_goal : (3, 3) float
+        Goal set: the placement turned to the yaw the path rolls to.
+    last : int
+        The last column with a reachable cell (-1: none).
     """
     feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup = cells
     x_obj, ref, side, corners, center, hull, edges, com, n_axis, plane_x, plane_y, R_s, R_f, F_f = geom
@@ -500,8 +505,10 @@ def grid_search(cells, geom, lim, start):
     J1, nr = feasible.shape
     basic = np.zeros(J1, dtype=np.bool_)
     tneed = np.full(J1, _INF)
-    pre = np.full((J1, nr), _INF)
-    post = np.full((J1, nr), _INF)
+    # Rows of the columns the search reaches are written whole (0 .. ``last``); the others
+    # are never read, so not cleared (for a 361 x 80 grid that was a third of the time).
+    pre = np.empty((J1, nr))
+    post = np.empty((J1, nr))
     goal_set = goal_cells.shape[0] > 0
     best = bound
     j_goal = -1
@@ -557,11 +564,12 @@ def grid_search(cells, geom, lim, start):
             c[i] = 0.0
             any_source = True
     if not any_source:
-        return _INF, -1, -1, 0.0, pre, post, 0, 0, R_f.copy()
+        return _INF, -1, -1, 0.0, pre, post, 0, 0, R_f.copy(), -1
     t = np.empty(nr)
     F = np.empty((3, 3))
     R_goal = R_f.copy()
     tried = np.zeros(nr, dtype=np.bool_)
+    last = -1  # the last column with a reachable cell
     # Scratch of the goal set's rolls (grown when a roll needs more steps).
     a_t = np.empty(1)
     b_t = np.empty(1)
@@ -618,6 +626,8 @@ def grid_search(cells, geom, lim, start):
             post[j, i] = c[i]
             if c[i] < cmin:
                 cmin = c[i]
+        if cmin < _INF:
+            last = j
         if cmin >= best:
             break
         if not goal_set:
@@ -747,7 +757,7 @@ def grid_search(cells, geom, lim, start):
                 goal_psi = float(r - row0)
                 R_goal[:, :] = R_t
             break
-    return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal
+    return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal, last
 
 
 @njit(cache=True)

@@ -39,13 +39,10 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
         modes += seg.modes
         names += [seg.gf.key] * len(seg.modes)
     if status is PlanStatus.SOLVED and segments:
+        n = len(modes)
+        q = quaternion_from_matrix(np.concatenate(R_obj + R_grp))  # one call: object, then gripper
         waypoints: WaypointTable | tuple = WaypointTable(
-            tuple(modes),
-            tuple(names),
-            np.concatenate(obj_pos),
-            quaternion_from_matrix(np.concatenate(R_obj)),
-            np.concatenate(grp_pos),
-            quaternion_from_matrix(np.concatenate(R_grp)),
+            tuple(modes), tuple(names), np.concatenate(obj_pos), q[:n], np.concatenate(grp_pos), q[n:]
         )
     else:
         waypoints = ()

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry.rotations import cross3
+
 __all__ = [
     "CONTACT_TIE_FRACTION",
     "ContactSet",
@@ -67,7 +69,7 @@ class PivotPlane:
 def pivot_plane(axis_world: np.ndarray) -> PivotPlane:
     """The pivoting plane of a unit grasp axis ``(3,)`` in the world."""
     n = np.asarray(axis_world, dtype=float)
-    c = np.cross(n, _Z)
+    c = cross3(n, _Z)
     s = float(np.linalg.norm(c))
     if s < 1e-9:
         return PivotPlane(np.array([1.0, 0, 0]), np.array([0.0, 1.0, 0]), 0.0)

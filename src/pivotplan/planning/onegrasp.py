@@ -19,6 +19,7 @@ levels of the paper run bottom up:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,8 +67,9 @@ class GraspFrame:
     def center(self) -> np.ndarray:
         return (self.p1 + self.p2) / 2.0
 
-    @property
+    @functools.cached_property
     def x_obj(self) -> np.ndarray:
+        """The grasp axis p1 -> p2, unit, object frame ``(3,)``."""
         d = self.p2 - self.p1
         return d / np.linalg.norm(d)
 

@@ -190,7 +190,8 @@ def _search_grid(
     # per grasp, indexed by the floor of that angle, serves the whole grid.
     base = int(np.floor(theta_s))
     frac = theta_s - base
-    free_table = gf.free_at(np.arange(360) + frac)  # entry k: relative angle k + frac
+    # entry k: relative angle k + frac (a writable copy: the kernel's one signature)
+    free_table = np.array(gf.free, dtype=bool) if frac == 0.0 else gf.free_at(np.arange(360) + frac)
     if start_table is not None:
         sources = _lookup(start_table, frac)[(base + rows) % 360]
     else:
@@ -224,11 +225,10 @@ def _search_grid(
             int(base),
             int(lo),
         )
-        cost, j, r, goal_psi, pre, post, n_reached, code, R_goal = grid_search(cells, geom, glim, start)
+        cost, j, r, goal_psi, pre, post, n_reached, code, R_goal, last = grid_search(cells, geom, glim, start)
         reached += n_reached
         code2 = code or code2
-        visited = np.flatnonzero(np.isfinite(post).any(axis=1))
-        any_stable = any_stable or bool(stable[: (visited.max() + 1) if len(visited) else 1].any())
+        any_stable = any_stable or bool(stable[: max(last, 0) + 1].any())
         if j >= 0 and cost < best[0]:
             best = (cost, (d, j, r, goal_psi, pre, post, feasible, stable, R_goal))
     return _Found(best[1], reached, code2, any_stable)

@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from ..errors import SettingsError
+from ..geometry.rotations import cross3
 from ..plans.planfile import Plan, PlanStatus
 from ..plans.problem import Problem
 from .assemble import build_plan
@@ -110,7 +111,7 @@ def _snap_gripper(R_obj: np.ndarray, G: np.ndarray, gf: GraspFrame) -> np.ndarra
     x = R_obj @ gf.x_obj
     z = G[:, 2] - (G[:, 2] @ x) * x
     z /= np.linalg.norm(z)
-    return np.column_stack([x, np.cross(z, x), z])
+    return np.column_stack([x, cross3(z, x), z])
 
 
 def _problem_ends(ctx: PlanningContext, problem: Problem, lim: Limits, tilt_deg: float):
