@@ -79,3 +79,16 @@ def test_slerp_halves_the_angle_and_takes_the_short_way():
     assert np.allclose(quaternion_angle(q, a), [0.0, 0.3, 0.6, 1.2])
     # -b is the same rotation: the path must not go the long way round.
     assert np.isclose(quaternion_angle(quaternion_slerp(a, -b, 0.5), a), 0.6)
+
+
+def test_one_quaternion_and_cross3_give_the_batch_results_bit_for_bit():
+    # The fast paths for one rotation must not change a plan: the same bits as the
+    # vectorised forms they stand in for.
+    from pivotplan.geometry.rotations import cross3, matrix_from_quaternion
+
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        q = rng.normal(size=4) * rng.uniform(0.1, 10.0)
+        assert np.array_equal(matrix_from_quaternion(q), matrix_from_quaternion(q[None])[0])
+        a, b = rng.normal(size=(2, 3))
+        assert np.array_equal(cross3(a, b), np.cross(a, b))
