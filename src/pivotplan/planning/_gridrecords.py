@@ -49,6 +49,11 @@ class GraspGeometry(NamedTuple):
     R_s: np.ndarray  # (3, 3) start object-to-world rotation
     R_f: np.ndarray  # (3, 3) final object-to-world rotation
     F_f: np.ndarray  # (3, 3) final gripper-to-object rotation (single goal)
+    # The edges of P^ as adjacency lists (CSR: the neighbours of vertex v are
+    # adj_idx[adj_ptr[v]:adj_ptr[v + 1]]), to find its lowest vertex by descent; empty:
+    # look at every vertex.
+    adj_ptr: np.ndarray = np.zeros(0, dtype=np.int64)
+    adj_idx: np.ndarray = np.zeros(0, dtype=np.int64)
 
 
 class GridLimits(NamedTuple):

@@ -42,9 +42,58 @@ def _rotate_axis_angle(axis, angle, out):
 
 
 @njit(cache=True)
+def _matmul3(A, B, out):
+    """``out = A @ B`` for 3x3 matrices, unrolled (numba's ``@`` calls BLAS: a microsecond
+    of overhead per product, more than the product)."""
+    for r in range(3):
+        a0, a1, a2 = A[r, 0], A[r, 1], A[r, 2]
+        for c in range(3):
+            out[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c]
+
+
+@njit(cache=True)
+def _matmul3_bt(A, B, out):
+    """``out = A @ B.T`` for 3x3 matrices, unrolled."""
+    for r in range(3):
+        a0, a1, a2 = A[r, 0], A[r, 1], A[r, 2]
+        for c in range(3):
+            out[r, c] = a0 * B[c, 0] + a1 * B[c, 1] + a2 * B[c, 2]
+
+
+@njit(cache=True)
+def _lowest(rz, P, adj_ptr, adj_idx, u):
+    """The lowest world z of the convex polytope with vertices ``P`` (object frame) when
+    ``rz`` is the world z row of the object, and the vertex that has it: by descent along
+    the edges from vertex ``u`` (on a convex polytope, a vertex with no lower neighbour
+    is lowest), or over every vertex when ``adj_ptr`` is empty. Returns (z, vertex)."""
+    if adj_ptr.shape[0] == 0:
+        best = _INF
+        arg = 0
+        for v in range(P.shape[0]):
+            zv = rz[0] * P[v, 0] + rz[1] * P[v, 1] + rz[2] * P[v, 2]
+            if zv < best:
+                best = zv
+                arg = v
+        return best, arg
+    fu = rz[0] * P[u, 0] + rz[1] * P[u, 1] + rz[2] * P[u, 2]
+    while True:
+        nxt = -1
+        for e in range(adj_ptr[u], adj_ptr[u + 1]):
+            w = adj_idx[e]
+            fw = rz[0] * P[w, 0] + rz[1] * P[w, 1] + rz[2] * P[w, 2]
+            if fw < fu:
+                fu = fw
+                nxt = w
+        if nxt < 0:
+            return fu, u
+        u = nxt
+
+
+@njit(cache=True)
 def relative_axis_angle(R_a, R_b):
     """Axis and angle of ``R_b @ R_a.T`` (angle in [0, pi])."""
-    M = R_b @ R_a.T
+    M = np.empty((3, 3))
+    _matmul3_bt(R_b, R_a, M)
     tr = M[0, 0] + M[1, 1] + M[2, 2]
     c = min(1.0, max(-1.0, (tr - 1.0) / 2.0))
     angle = math.acos(c)
@@ -77,7 +126,7 @@ def relative_axis_angle(R_a, R_b):
 
 @njit(cache=True)
 def rolling_feasible(
-    R_a, R_f, F_f, hull, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, step
+    R_a, R_f, F_f, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, step
 ):
     """Whether rolling from R_a to R_f (gripper fixed on the object by F_f) keeps the
     gripper within the tilt limit, above the table and within the workspace height,
@@ -85,14 +134,15 @@ def rolling_feasible(
 
     ``hull`` is the simplified hull P^ (inside the real hull, within ``hausdorff``):
     the real gripper height lies in ``[h, h + hausdorff]`` of the one computed on it,
-    so the table test uses ``h`` and the workspace test both ends (conservative).
+    so the table test uses ``h`` and the workspace test both ends (conservative);
+    ``adj_ptr, adj_idx``: its edges (see ``GraspGeometry``).
     Returns (code, angle): code 0 ok, 1 tilt, 2 table, 3 workspace height.
     """
     axis, angle = relative_axis_angle(R_a, R_f)
     n = max(1, int(math.ceil(angle / step - 1e-9)))
     rows = np.empty((n + 1, 3))
     heights = np.empty(n + 1)
-    known = np.zeros(2, dtype=np.int64)
+    known = np.zeros(3, dtype=np.int64)
     code = _roll_code(
         R_a,
         axis,
@@ -100,6 +150,8 @@ def rolling_feasible(
         n,
         F_f,
         hull,
+        adj_ptr,
+        adj_idx,
         center,
         rows,
         heights,
@@ -141,6 +193,8 @@ def _roll_code(
     n,
     F_f,
     hull,
+    adj_ptr,
+    adj_idx,
     center,
     rows,
     heights,
@@ -157,8 +211,8 @@ def _roll_code(
     What depends on the object's roll only, not on the gripper, is computed once, the
     first time a step needs it, and kept for the other gripper angles tried on the same
     roll: the step's rotation row (``rows``, of :func:`_roll_rows`) and the gripper
-    origin's height with P^ resting on the table (``heights``). ``known`` (2,) counts
-    the steps of each that are known (updated).
+    origin's height with P^ resting on the table (``heights``). ``known`` (3,) counts
+    the steps of each that are known, and holds the last step's lowest vertex (updated).
     Returns the code: 0 ok, 1 tilt, 2 table, 3 workspace height.
     """
     gz = np.empty(3)
@@ -174,11 +228,8 @@ def _roll_code(
                 continue
             if k >= known[1]:  # k == known[1]: the steps are visited in order
                 zc = rows[k, 0] * center[0] + rows[k, 1] * center[1] + rows[k, 2] * center[2]
-                zmin_obj = _INF
-                for v in range(hull.shape[0]):
-                    zv = rows[k, 0] * hull[v, 0] + rows[k, 1] * hull[v, 1] + rows[k, 2] * hull[v, 2]
-                    if zv < zmin_obj:
-                        zmin_obj = zv
+                # From the last step's lowest vertex: one degree on, it is usually lowest still.
+                zmin_obj, known[2] = _lowest(rows[k], hull, adj_ptr, adj_idx, known[2])
                 heights[k] = zc - zmin_obj
                 known[1] = k + 1
             h = heights[k]
@@ -208,7 +259,8 @@ def _relax(c, feasible):
 @njit(cache=True)
 def yaw_towards(R_v, R_ref):
     """``Rz(y) @ R_v`` for the yaw y that brings it closest to R_ref."""
-    M = R_v @ R_ref.T
+    M = np.empty((3, 3))
+    _matmul3_bt(R_v, R_ref, M)
     y = math.atan2(M[0, 1] - M[1, 0], M[0, 0] + M[1, 1])
     c = math.cos(y)
     s = math.sin(y)
@@ -218,7 +270,9 @@ def yaw_towards(R_v, R_ref):
     Rz[1, 0] = s
     Rz[1, 1] = c
     Rz[2, 2] = 1.0
-    return Rz @ R_v
+    out = np.empty((3, 3))
+    _matmul3(Rz, R_v, out)
+    return out
 
 
 @njit(cache=True)
@@ -272,6 +326,9 @@ def _fill_column(
     tneed,
     feasible,
     goal_cells,
+    zs,
+    xs,
+    ys,
 ):
     """Compute column j of the grid on demand: object rotation, stability, usable cells.
 
@@ -279,19 +336,28 @@ def _fill_column(
     bound (``mechanics.stable_pivot`` without the height error). ``tneed[j]``: the turn
     (radians) by which the axis height error turns the object here, for the nearest
     contact and the highest axis (``mechanics.absorbs_height_error``): inf where the
-    error would carry the contact under the axis, 0 without an error.
+    error would carry the contact under the axis, 0 without an error. ``zs, xs, ys``
+    (nv,): scratch for the vertices' world z and pivot-plane coordinates.
     """
     R = np.empty((3, 3))
     _rotate_axis_angle(n_axis, d * j * math.pi / 180.0, R)
-    Rj = R @ R_s
-    R_col[j, :, :] = Rj
-    # Height of the gripper origin with the object (P^) resting on z = 0.
+    _matmul3(R, R_s, R_col[j])
+    Rj = R_col[j]
+    # Height of the gripper origin with the object (P^) resting on z = 0; the vertices'
+    # world z and (for the stability test) pivot-plane coordinates, in one pass.
     zc = Rj[2, 0] * center[0] + Rj[2, 1] * center[1] + Rj[2, 2] * center[2]
     zmin = _INF
-    for v in range(P_hat.shape[0]):
-        zv = Rj[2, 0] * P_hat[v, 0] + Rj[2, 1] * P_hat[v, 1] + Rj[2, 2] * P_hat[v, 2]
-        if zv < zmin:
-            zmin = zv
+    nv = P_hat.shape[0]
+    for v in range(nv):
+        w0 = Rj[0, 0] * P_hat[v, 0] + Rj[0, 1] * P_hat[v, 1] + Rj[0, 2] * P_hat[v, 2]
+        w1 = Rj[1, 0] * P_hat[v, 0] + Rj[1, 1] * P_hat[v, 1] + Rj[1, 2] * P_hat[v, 2]
+        w2 = Rj[2, 0] * P_hat[v, 0] + Rj[2, 1] * P_hat[v, 1] + Rj[2, 2] * P_hat[v, 2]
+        zs[v] = w2
+        if w2 < zmin:
+            zmin = w2
+        if gravity_ok:
+            xs[v] = plane_x[0] * w0 + plane_x[1] * w1 + plane_x[2] * w2
+            ys[v] = plane_y[0] * w0 + plane_y[1] * w1 + plane_y[2] * w2
     h = zc - zmin
     col_ok = h >= z_min - 1e-12 and h + hausdorff <= z_max + 1e-12
     # Bottom level: robust Theorem 1 against the contact set of Theorem 3.
@@ -306,24 +372,11 @@ def _fill_column(
         x_lo = _INF
         x_hi = -_INF
         y_lo = _INF
-        nv = P_hat.shape[0]
-        zs = np.empty(nv)
-        xs = np.empty(nv)
-        ys = np.empty(nv)
         for v in range(nv):
-            zs[v] = Rj[2, 0] * P_hat[v, 0] + Rj[2, 1] * P_hat[v, 1] + Rj[2, 2] * P_hat[v, 2]
-            px = 0.0
-            py = 0.0
-            for a in range(3):
-                wa = Rj[a, 0] * P_hat[v, 0] + Rj[a, 1] * P_hat[v, 1] + Rj[a, 2] * P_hat[v, 2]
-                px += plane_x[a] * wa
-                py += plane_y[a] * wa
-            xs[v] = px
-            ys[v] = py
             if zs[v] <= level:
-                x_lo = min(x_lo, px)
-                x_hi = max(x_hi, px)
-                y_lo = min(y_lo, py)
+                x_lo = min(x_lo, xs[v])
+                x_hi = max(x_hi, xs[v])
+                y_lo = min(y_lo, ys[v])
         if robust:
             for e in range(edges.shape[0]):
                 p0 = edges[e, 0]
@@ -482,7 +535,24 @@ def grid_search(cells, geom, lim, start):
         The last column with a reachable cell (-1: none).
     """
     feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup = cells
-    x_obj, ref, side, corners, center, hull, edges, com, n_axis, plane_x, plane_y, R_s, R_f, F_f = geom
+    (
+        x_obj,
+        ref,
+        side,
+        corners,
+        center,
+        hull,
+        edges,
+        com,
+        n_axis,
+        plane_x,
+        plane_y,
+        R_s,
+        R_f,
+        F_f,
+        adj_ptr,
+        adj_idx,
+    ) = geom
     (
         cos_tilt,
         clearance,
@@ -551,6 +621,9 @@ def grid_search(cells, geom, lim, start):
         tneed,
         feasible,
         goal_cells,
+        np.empty(hull.shape[0]),
+        np.empty(hull.shape[0]),
+        np.empty(hull.shape[0]),
     )
     _fill_column(0, *fill_args)
     filled = 1  # columns 0 .. filled - 1 are computed
@@ -575,7 +648,7 @@ def grid_search(cells, geom, lim, start):
     b_t = np.empty(1)
     rows_t = np.empty((1, 3))
     heights = np.empty(1)
-    known = np.zeros(2, dtype=np.int64)
+    known = np.zeros(3, dtype=np.int64)
     for j in range(J1):
         # stable[j] (the grid's pivot columns): the height error turns the object by at
         # most max_swing here, every column it may turn into is stable (basic), and
@@ -657,6 +730,8 @@ def grid_search(cells, geom, lim, start):
                 R_f,
                 F_f,
                 hull,
+                adj_ptr,
+                adj_idx,
                 hausdorff,
                 corners,
                 center,
@@ -734,6 +809,8 @@ def grid_search(cells, geom, lim, start):
                 n_t,
                 F,
                 hull,
+                adj_ptr,
+                adj_idx,
                 center,
                 rows_t,
                 heights,
@@ -889,9 +966,9 @@ def stage_one(cells, d, i0, goal_psi, stable, n_axis, R_s, G_s):
             phi = float(cells[m - 1, 0] * d)
             psi = goal_psi
         _rotate_axis_angle(n_axis, phi * math.pi / 180.0, R)
-        R_obj[s] = R @ R_s
+        _matmul3(R, R_s, R_obj[s])
         _rotate_axis_angle(n_axis, psi * math.pi / 180.0, R)
-        R_grp[s] = R @ G_s
+        _matmul3(R, G_s, R_grp[s])
         if s > 0:
             prev_psi = float(cells[s - 1, 1] - i0) if s - 1 < m else goal_psi
             turned += abs(psi - prev_psi)
@@ -925,6 +1002,6 @@ def roll_rotations(R_a, R_b, step):
     R = np.empty((3, 3))
     for k in range(n):
         _rotate_axis_angle(axis, k * (angle / n), R)
-        out[k] = R @ R_a
+        _matmul3(R, R_a, out[k])
     out[n] = R_b
     return out, angle

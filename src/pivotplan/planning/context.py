@@ -55,6 +55,7 @@ class PlanningContext:
         self.hull_vertices = np.array(model.hull.vertices, dtype=float)
         self.simplified_vertices = np.array(model.hull.simplified_vertices, dtype=float)
         self.simplified_edges = hull_edges(np.asarray(model.hull.simplified_faces)).astype(np.int64)
+        self.simplified_adjacency = _adjacency(len(self.simplified_vertices), self.simplified_edges)
         self.com = np.array(model.mesh.com, dtype=float)
         self.diagonal = model.mesh.diagonal
         D = self.diagonal
@@ -246,3 +247,16 @@ class PlanningContext:
             max_turn_deg=int(s.max_turn_deg),
             contact_tie=CONTACT_TIE_FRACTION * float(self.diagonal),
         )
+
+
+def _adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The neighbours of each of ``n`` vertices along ``edges (e, 2)``, as CSR arrays
+    ``(indptr (n + 1,), indices (2 e,))`` int64; both empty when a vertex has no edge
+    (then the kernels look at every vertex instead of descending along the edges)."""
+    both = np.concatenate([edges, edges[:, ::-1]])
+    both = both[np.lexsort((both[:, 1], both[:, 0]))]
+    counts = np.bincount(both[:, 0], minlength=n)
+    if n == 0 or counts.min() == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    return indptr, np.ascontiguousarray(both[:, 1], dtype=np.int64)

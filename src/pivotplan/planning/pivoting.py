@@ -156,6 +156,7 @@ def _grid_records(ctx, gf: GraspFrame, n, plane, R_s, R_f, F_f, lim: Limits, gra
         np.ascontiguousarray(R_s, dtype=float),
         R_f,
         F_f,
+        *ctx.simplified_adjacency,
     )
     glim = GridLimits(
         float(np.cos(lim.tilt)),
