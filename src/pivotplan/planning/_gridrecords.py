@@ -111,7 +111,7 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
 
 def _compile() -> None:
     """Call every kernel once on tiny inputs of the planner's argument types."""
-    from ._gridsearch import backtrack, grid_rows, grid_search, roll_rotations, stage_one
+    from ._gridsearch import backtrack, grid_rows, roll_rotations, search_both, stage_one
     from ._positions import integrate_positions, pivot_vertices, slide_tests
 
     eye = np.eye(3)
@@ -134,20 +134,20 @@ def _compile() -> None:
     )
     lim = GridLimits(0.0, 0.0, -1.0, 1.0, 0.0, True, True, 0.0, 0.0, 0.0, 0.0, np.inf, 0.0, 0.1, 0.2)
     start = GridStart(1, 0.0, True, 0.0, 0.1, np.inf, 1, 0, 179)
-    for goals in (np.zeros((0, 0), dtype=bool), np.zeros((2, 3), dtype=bool)):
-        cells = GridCells(
-            np.zeros((2, 3), dtype=bool),
-            np.zeros(2, dtype=bool),
-            goals,
-            np.empty((2, 3, 3)),
+    for goal_set in (False, True):
+        search_both(
             np.ones(3, dtype=bool),
             np.ones(3, dtype=bool),
             np.zeros(3),
             np.ones(360, dtype=bool),
             np.zeros(360, dtype=bool),
+            goal_set,
+            2,
+            geom,
+            lim,
+            start,
         )
-        best = grid_search(cells, geom, lim, start)
-    pre, post = best[4], best[5]
+    pre, post = np.zeros((2, 3)), np.zeros((2, 3))
     path = backtrack(0, 0, 1, pre, post, np.zeros((2, 3), dtype=bool), np.zeros(2, dtype=bool))
     stage_one(np.zeros((1, 2), dtype=np.int64), 1, 0, 0.0, np.zeros(2, dtype=bool), v3, eye, eye)
     del path

@@ -1005,3 +1005,79 @@ def roll_rotations(R_a, R_b, step):
         _matmul3(R, R_a, out[k])
     out[n] = R_b
     return out, angle
+
+
+@njit(cache=True)
+def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, geom, lim, start):
+    """:func:`grid_search` in both directions of object rotation, the second bounded by
+    the first's cost; the cheaper path wins (the first on a tie).
+
+    ``start`` is a :class:`GridStart` whose ``d`` and ``bound`` are ignored; the grid's
+    output arrays are made here, one set per direction.
+
+    Returns
+    -------
+    best : tuple or None-like
+        ``(cost, d, j, r, goal_psi, pre, post, feasible, stable, R_goal)`` of the
+        cheapest path; ``d == 0`` when there is none.
+    reached, code2 : int
+        Goal cells tried in both directions, and the last stage-2 failure code.
+    any_stable : bool
+        Some column the searches reached is a pivot column.
+    """
+    _, delta, exact_goal, theta0, step, _, row0, base, row_lo = start
+    nr = band.shape[0]
+    best_cost = _INF
+    best_d = 0
+    best_j = -1
+    best_r = -1
+    best_psi = 0.0
+    best_pre = np.empty((0, 0))
+    best_post = np.empty((0, 0))
+    best_feasible = np.zeros((0, 0), dtype=np.bool_)
+    best_stable = np.zeros(0, dtype=np.bool_)
+    best_goal = np.eye(3)
+    reached = 0
+    code2 = 0
+    any_stable = False
+    for d in (1, -1):
+        if best_cost == 0.0:  # nothing beats a path without gripper rotation
+            break
+        R_col = np.empty((J1, 3, 3))
+        stable = np.zeros(J1, dtype=np.bool_)
+        feasible = np.zeros((J1, nr), dtype=np.bool_)
+        goal_cells = np.zeros((J1, nr) if goal_set else (0, 0), dtype=np.bool_)
+        cells = (feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup)
+        here = (d, delta, exact_goal, theta0, step, best_cost, row0, base, row_lo)
+        cost, j, r, goal_psi, pre, post, n_reached, code, R_goal, last = grid_search(cells, geom, lim, here)
+        reached += n_reached
+        if code != 0:
+            code2 = code
+        for m in range(max(last, 0) + 1):
+            if stable[m]:
+                any_stable = True
+                break
+        if j >= 0 and cost < best_cost:
+            best_cost = cost
+            best_d = d
+            best_j = j
+            best_r = r
+            best_psi = goal_psi
+            best_pre = pre
+            best_post = post
+            best_feasible = feasible
+            best_stable = stable
+            best_goal = R_goal
+    best = (
+        best_cost,
+        best_d,
+        best_j,
+        best_r,
+        best_psi,
+        best_pre,
+        best_post,
+        best_feasible,
+        best_stable,
+        best_goal,
+    )
+    return best, reached, code2, any_stable

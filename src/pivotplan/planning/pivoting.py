@@ -182,8 +182,8 @@ def _search_grid(
     grid: _GridRows, geom, glim, gf: GraspFrame, theta_s, delta, start_table, goal_table, J
 ) -> _Found:
     """The least-rotation path over both directions of object rotation."""
-    from ._gridrecords import GridCells, GridStart
-    from ._gridsearch import grid_search
+    from ._gridrecords import GridStart
+    from ._gridsearch import search_both
 
     rows, lo, band, low_off, i0 = grid.rows, grid.lo, grid.band, grid.low_off, grid.i0
     exact_goal = abs(delta - np.rint(delta)) < 1e-6
@@ -198,41 +198,16 @@ def _search_grid(
     else:
         sources = rows == 0
     goal_lookup = _lookup(goal_table, frac) if goal_table is not None else None
-    best: tuple[float, tuple | None] = (np.inf, None)
-    reached = 0
-    code2 = 0
-    J1 = J + 1
-    nr = len(rows)
-    any_stable = False
     goal_lookup_arr = goal_lookup if goal_lookup is not None else np.zeros(360, dtype=bool)
-    for d in (1, -1):
-        if best[0] == 0.0:  # nothing beats a path without gripper rotation
-            break
-        R_col = np.empty((J1, 3, 3))
-        stable = np.zeros(J1, dtype=bool)
-        feasible = np.zeros((J1, nr), dtype=bool)
-        goal_cells = np.zeros((J1, nr) if goal_lookup is not None else (0, 0), dtype=bool)
-        cells = GridCells(
-            feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup_arr
-        )
-        start = GridStart(
-            int(d),
-            float(delta),
-            bool(exact_goal),
-            float(theta_s),
-            _DEG,
-            float(best[0]),
-            int(i0),
-            int(base),
-            int(lo),
-        )
-        cost, j, r, goal_psi, pre, post, n_reached, code, R_goal, last = grid_search(cells, geom, glim, start)
-        reached += n_reached
-        code2 = code or code2
-        any_stable = any_stable or bool(stable[: max(last, 0) + 1].any())
-        if j >= 0 and cost < best[0]:
-            best = (cost, (d, j, r, goal_psi, pre, post, feasible, stable, R_goal))
-    return _Found(best[1], reached, code2, any_stable)
+    start = GridStart(
+        0, float(delta), bool(exact_goal), float(theta_s), _DEG, np.inf, int(i0), int(base), int(lo)
+    )
+    best, reached, code2, any_stable = search_both(
+        sources, band, low_off, free_table, goal_lookup_arr, goal_lookup is not None, J + 1, geom, glim, start
+    )
+    if best[1] == 0:
+        return _Found(None, reached, code2, any_stable)
+    return _Found(best[1:], reached, code2, any_stable)
 
 
 def _no_path(found: _Found, gravity_ok: bool, delta: float, goal_table) -> OneGraspResult:
