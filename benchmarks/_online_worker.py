@@ -64,6 +64,7 @@ def main(job_path: str, out_path: str) -> None:
                         "id": p.id,
                         "tilt": p.tilt_limit_deg,
                         "status": str(result.status),
+                        "reason": result.reason,
                         "ms": wall * 1000.0,
                         "cpu_ms": cpu * 1000.0,
                         "rotation": result.stats.get("gripper_rotation_deg") if result.solved else None,

@@ -111,13 +111,13 @@ def _compare(planners: list[str], rows: dict, poses: dict) -> None:
     ra, rb = rows.values()
     pa, pb = poses.values()
     print(
-        "\n| planner | status changed | solved plans changed | of which more gripper rotation | "
+        "\n| planner | status or reason changed | solved plans changed | of which more gripper rotation | "
         "largest pose difference of the others |"
     )
     print("|---|---|---|---|---|")
     for planner in planners:
         pairs = [(x, y) for x, y in zip(ra, rb, strict=True) if x["planner"] == planner]
-        status = sum(x["status"] != y["status"] for x, y in pairs)
+        status = sum(x["status"] != y["status"] or x.get("reason") != y.get("reason") for x, y in pairs)
         both = [(x, y) for x, y in pairs if x["status"] == y["status"] == "solved"]
         changed, worse, largest = 0, 0, 0.0
         for x, y in both:

@@ -78,7 +78,7 @@ def place_on_table(
     centre = (workspace_min[:2] + workspace_max[:2]) / 2.0
     # slide[k]: the pivot motion from state k - 1 to k may slide, judged (Theorem 2,
     # robustly) at the state it starts from; jam: its moment directions.
-    pivot = np.fromiter((md == "pivot" for md in modes), dtype=bool, count=len(modes))
+    pivot = np.array(modes, dtype=object) == "pivot"
     pivot[0] = False
     slide, jam = slide_tests(
         R_obj,

@@ -80,6 +80,9 @@ class PlanningContext:
         self._adhoc: list[GraspFrame] = []
         self._collider: ObjectCollider | None = None
         self._edges: dict = {}
+        self._components: dict = {}
+        self._grasp_index: dict | None = None
+        self._min_usable_tilt: np.ndarray | None = None
         self.reach = (
             ArmReach(s.robot, s.robot_base, model.gripper.flange_to_gripper())
             if s.robot is not None
@@ -130,6 +133,14 @@ class PlanningContext:
     def match_grasp(self, p1: np.ndarray, p2: np.ndarray) -> GraspFrame:
         """The model grasp with these contacts (either order), or a new one computed now."""
         gs = self.model.grasps
+        if self._grasp_index is None:  # the first grasp with exactly these contacts
+            keys = np.ascontiguousarray(np.hstack([gs.p1, gs.p2]), dtype=float)
+            self._grasp_index = {}
+            for g in range(len(gs)):
+                self._grasp_index.setdefault(keys[g].tobytes(), g)
+        exact = self._grasp_index.get(np.concatenate([p1, p2]).astype(float).tobytes())
+        if exact is not None:  # distance 0: what the search below would find, at once
+            return self.grasp_frame(exact, False)
         tol = 1e-5 * self.diagonal
         same = np.maximum(np.linalg.norm(gs.p1 - p1, axis=1), np.linalg.norm(gs.p2 - p2, axis=1))
         swap = np.maximum(np.linalg.norm(gs.p1 - p2, axis=1), np.linalg.norm(gs.p2 - p1, axis=1))
@@ -206,6 +217,43 @@ class PlanningContext:
         ok = gf.free & (clear >= self.settings.table_clearance)
         return np.where(ok, tilt, np.inf)
 
+    def end_placements(self, gf: GraspFrame, tilt: float, theta_deg: float | None) -> np.ndarray:
+        """The placements ``(k,)`` int where grasp ``gf`` may rest the object within the
+        tilt limit ``tilt`` (radians): at some gripper angle, or with ``theta_deg`` at that
+        one angle only (whole degrees only; pick-and-place keeps the angle)."""
+        ok = np.asarray(self.placement_ok, dtype=bool)
+        if gf.index is None:
+            hit = [v for v in np.flatnonzero(ok) if _rests(self.usable_tilt(gf, int(v)), tilt, theta_deg)]
+            return np.array(hit, dtype=int)
+        if theta_deg is None:
+            if self._min_usable_tilt is None:
+                # The least tilt over usable angles per (placement, grasp), from the float32
+                # tilts that usable_tilt reads (the cast is exact and keeps the order).
+                graph = self.graph
+                inf32 = np.float32(np.inf)
+                self._min_usable_tilt = np.stack(
+                    [np.where(graph.usable[v], graph.tilt[v], inf32).min(axis=1) for v in range(len(ok))]
+                ).astype(float)
+            return np.flatnonzero(ok & (self._min_usable_tilt[:, gf.index] <= tilt))
+        if abs(theta_deg - np.rint(theta_deg)) >= 1e-6:
+            return np.zeros(0, dtype=int)
+        k = int(np.rint(theta_deg)) % 360
+        graph = self.graph
+        at_k = np.where(graph.usable[:, gf.index, k], graph.tilt[:, gf.index, k].astype(float), np.inf)
+        return np.flatnonzero(ok & (at_k <= tilt))
+
+    def placement_components(self, tilt_limit_deg: float, same_angle: bool) -> np.ndarray:
+        """Connected components of the placement graph, ``(v,)`` int labels (cached)."""
+        key = (float(tilt_limit_deg), bool(same_angle))
+        if key not in self._components:
+            label = np.arange(len(self.model.placements))
+            for a, b in sorted(self.placement_edges(tilt_limit_deg, same_angle)):
+                la, lb = label[a], label[b]
+                if la != lb:
+                    label[label == max(la, lb)] = min(la, lb)
+            self._components[key] = label
+        return self._components[key]
+
     def placement_edges(self, tilt_limit_deg: float, same_angle: bool) -> dict:
         """Edges between placements and their grasps, cached per tilt limit and planner."""
         key = (float(tilt_limit_deg), bool(same_angle))
@@ -260,3 +308,11 @@ def _adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     return indptr, np.ascontiguousarray(both[:, 1], dtype=np.int64)
+
+
+def _rests(tilt_per_angle: np.ndarray, tilt: float, theta_deg: float | None) -> bool:
+    """Whether a grasp's tilts per gripper angle ``(360,)`` allow resting within ``tilt``."""
+    if theta_deg is None:
+        return bool(np.min(tilt_per_angle) <= tilt)
+    k = int(np.rint(theta_deg)) % 360
+    return abs(theta_deg - np.rint(theta_deg)) < 1e-6 and tilt_per_angle[k] <= tilt

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.rotations import matrix_from_axis_angle
+from ..geometry.rotations import cross3, matrix_from_axis_angle
 
 __all__ = ["GraspFrame", "Limits", "Motion", "OneGraspResult", "held_ok", "rolling_motion", "tilt_of"]
 
@@ -77,6 +77,8 @@ class GraspFrame:
         """Gripper-to-object rotations at relative angles ``theta`` (radians), ``(n, 3, 3)``."""
         t = np.atleast_1d(np.asarray(theta, dtype=float))[:, None]
         z = np.cos(t) * self.reference + np.sin(t) * self.side
+        if len(z) == 1:  # one angle: the same arithmetic, without the batch overhead
+            return np.column_stack([self.x_obj, cross3(z[0], self.x_obj), z[0]])[None]
         x = np.broadcast_to(self.x_obj, z.shape)
         y = np.cross(z, x)
         return np.stack([x, y, z], axis=2)

@@ -241,7 +241,7 @@ def _no_path(found: _Found, gravity_ok: bool, delta: float, goal_table) -> OneGr
     return OneGraspResult(None, f"gripper rotation planning: {why}", "middle")
 
 
-_MODES = ("pivot", "roll")
+_MODES = np.array(["pivot", "roll"], dtype=object)  # by stage_one's roll flag
 
 
 def _motion(best: tuple, i0: int, n, R_s, G_s, R_f, F_f, G_f, goal_table) -> OneGraspResult:
@@ -261,7 +261,7 @@ def _motion(best: tuple, i0: int, n, R_s, G_s, R_f, F_f, G_f, goal_table) -> One
     R_grp = np.concatenate([G1, R2[1:] @ F_f])
     if len(R2) > 1 and G_f is not None and goal_table is None:
         R_grp[-1] = G_f
-    modes = tuple(_MODES[int(v)] for v in rolls) + ("roll",) * (len(R2) - 1)
+    modes = tuple(_MODES[rolls.view(np.int8)]) + ("roll",) * (len(R2) - 1)
     rotation = float(turned + np.degrees(angle2))
     return OneGraspResult(Motion(R_obj, R_grp, modes), gripper_rotation_deg=rotation)
 

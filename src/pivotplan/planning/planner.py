@@ -70,6 +70,8 @@ def plan(
     initial, final = ends
     search = RegraspSearch(ctx, planner, lim, initial, final)
     adjacency = _regrasp_graph(ctx, search, tilt_deg)
+    if not _joined(ctx, search, adjacency, tilt_deg):  # no path at all: say so now
+        return finish(PlanStatus.INFEASIBLE, _why_infeasible(search, {}, tilt_deg))
     removed: set[tuple[int, int]] = set()
     n_nodes = search.FINAL + 1
     while not search.exhausted:
@@ -180,21 +182,11 @@ def _regrasp_graph(ctx: PlanningContext, search: RegraspSearch, tilt_deg: float)
     lim, INIT, FINAL = search.lim, search.INIT, search.FINAL
     theta_i, theta_f = (_relative_angle_deg(e) for e in (search.initial, search.final))
 
-    def end_edge(e: EndPose, theta: float, v: int) -> bool:
-        """Whether the held grasp at an end of the problem can rest the object at v."""
-        tilt = ctx.usable_tilt(e.grasp, v)
-        if same_angle:  # the relative pose cannot change on the way
-            k = int(np.rint(theta)) % 360
-            return abs(theta - np.rint(theta)) < 1e-6 and tilt[k] <= lim.tilt
-        return bool(np.min(tilt) <= lim.tilt)
-
     adjacency = dict(ctx.placement_edges(tilt_deg, same_angle))
-    for v_np in np.flatnonzero(ctx.placement_ok):
-        v = int(v_np)
-        if end_edge(search.initial, theta_i, v):
-            adjacency[(v, INIT)] = [search.initial.grasp]
-        if end_edge(search.final, theta_f, v):
-            adjacency[(v, FINAL)] = [search.final.grasp]
+    for v in ctx.end_placements(search.initial.grasp, lim.tilt, theta_i if same_angle else None):
+        adjacency[(int(v), INIT)] = [search.initial.grasp]
+    for v in ctx.end_placements(search.final.grasp, lim.tilt, theta_f if same_angle else None):
+        adjacency[(int(v), FINAL)] = [search.final.grasp]
     # One grasp from start to end: the same grasp, with the contacts in the same order
     # (swapped contacts mean a different gripper frame, reached through a regrasp).
     gi, gf = search.initial.grasp, search.final.grasp
@@ -202,6 +194,17 @@ def _regrasp_graph(ctx: PlanningContext, search: RegraspSearch, tilt_deg: float)
     if gi.key == gf.key and (not same_angle or turn <= 0.5):
         adjacency[(INIT, FINAL)] = [gi]
     return adjacency
+
+
+def _joined(ctx: PlanningContext, search: RegraspSearch, adjacency: dict, tilt_deg: float) -> bool:
+    """Whether the regrasp graph joins the initial and final poses at all: directly, or
+    through placements of one connected component (the components are cached per tilt
+    limit, so a problem with no path is refused without a search)."""
+    if (search.INIT, search.FINAL) in adjacency:
+        return True
+    label = ctx.placement_components(tilt_deg, search.planner == "pick_and_place")
+    starts = {label[a] for a, b in adjacency if b == search.INIT}
+    return any(label[a] in starts for a, b in adjacency if b == search.FINAL)
 
 
 def _why_infeasible(search: RegraspSearch, adjacency: dict, tilt_deg: float) -> str:
