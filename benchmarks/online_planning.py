@@ -161,14 +161,17 @@ def main() -> None:
         f"\n{n // len(args.planners.split(','))} problems per planner, {len(items)} objects "
         f"({'1 m cube' if args.size == 'unit' else 'file size'}), one core (cpu {core})\n"
     )
-    print("| planner | code | solved | median ms | p95 ms | max ms | CPU median ms |")
+    print("| planner | code | solved | median ms | p95 ms | max ms | CPU median / p95 ms |")
     print("|---|---|---|---|---|---|---|")
     for planner in args.planners.split(","):
         for label, rs in rows.items():
             mine = [r for r in rs if r["planner"] == planner]
             ok = sum(r["status"] == "solved" for r in mine)
-            cpu = np.median([r["cpu_ms"] for r in mine])
-            print(f"| {planner} | {label} | {ok}/{len(mine)} | {_stats(mine)} | {cpu:.3f} |")
+            cpu = np.array([r["cpu_ms"] for r in mine])
+            print(
+                f"| {planner} | {label} | {ok}/{len(mine)} | {_stats(mine)} | "
+                f"{np.median(cpu):.3f} / {np.percentile(cpu, 95):.2f} |"
+            )
     if len(rows) == 2:
         _compare(args.planners.split(","), rows, poses)
     print(f"\nwall time {time.perf_counter() - t_start:.0f} s")
