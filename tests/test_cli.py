@@ -1,5 +1,6 @@
 import itertools
 import json
+import os
 import re
 import subprocess
 import sys
@@ -328,3 +329,23 @@ def test_check_command_exit_codes(box_file, tmp_path, capsys):
     broken.write_text("{not json")
     assert main(["check", str(broken)]) == 2
     assert "not valid JSON" in capsys.readouterr().out
+
+
+def test_warm_readies_the_kernels_and_says_so(capsys):
+    assert main(["warm"]) == 0
+    assert "kernels ready in" in capsys.readouterr().out
+    assert main(["warm", "--robot", "kuka"]) == 2
+    assert "unknown arm 'kuka'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_cold_warm_says_it_is_compiling(tmp_path):
+    # A fresh install (an empty numba cache): the compile is announced, not silent, and
+    # the next run loads what it left.
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    cmd = [sys.executable, "-m", "pivotplan", "warm"]
+    first = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert first.returncode == 0, first.stderr
+    assert "compiling the planner's kernels once" in first.stderr
+    second = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert second.returncode == 0 and "compiling" not in second.stderr

@@ -30,6 +30,7 @@ def build_parser() -> Parser:
     model_commands.add_info(sub)
     plan_commands.add_problems(sub)
     plan_commands.add_plan(sub)
+    plan_commands.add_warm(sub)
     judge_commands.add_check(sub)
     judge_commands.add_simulate(sub)
     robot_commands.add_export(sub)

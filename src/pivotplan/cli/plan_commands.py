@@ -259,3 +259,29 @@ def add_plan(sub) -> None:
     p.add_argument("--json", action="store_true", help="one JSON line per problem")
     planning_options(p)
     p.set_defaults(func=cmd_plan)
+
+
+def add_warm(sub) -> None:
+    """The ``warm`` command: compile the kernels now, not at the first plan."""
+    p = sub.add_parser(
+        "warm",
+        help="compile the planner's kernels now (once per install: set-up scripts, images, cluster workers)",
+    )
+    p.add_argument(
+        "--robot",
+        default=None,
+        help="also the path tracker of this arm (the Panda's is compiled; the UR's is closed form)",
+    )
+    p.set_defaults(func=cmd_warm)
+
+
+def cmd_warm(args) -> int:
+    """Load or compile every planning kernel (and an arm's tracker), and say how long it took."""
+    import time
+
+    t0 = time.perf_counter()
+    warm_planner()
+    warm_arm(args.robot)
+    seconds = time.perf_counter() - t0
+    say(f"kernels ready in {seconds:.1f} s (compiled once into numba's cache; later runs load them)")
+    return 0
