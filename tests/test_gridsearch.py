@@ -273,3 +273,22 @@ def test_random_grids_match_dijkstra(goal_set):
         solved += np.isfinite(_check_against_reference(g))
     # Both outcomes occur: the comparison covers paths and their absence.
     assert 30 <= solved <= 140, solved
+
+
+def test_one_angle_free_lookup_is_the_array_lookup():
+    # The scalar path of GraspFrame.free_at (used at a problem's ends) reads the table
+    # as the vectorised one does: exact degrees, and both neighbours in between.
+    from pivotplan.planning.onegrasp import GraspFrame
+
+    rng = np.random.default_rng(0)
+    free = rng.random(360) < 0.6
+    g = GraspFrame("k", 0, np.zeros(3), np.ones(3), np.eye(3)[0], np.eye(3)[1], free, np.zeros((24, 3)), ())
+    angles = np.concatenate(
+        [
+            rng.uniform(-720, 720, 2000),
+            np.arange(-400, 400) + 0.0,
+            np.arange(-400, 400) + 0.5,
+            np.arange(-9, 9) + 3e-7,
+        ]
+    )
+    assert [bool(g.free_at(a)) for a in angles] == g.free_at(angles).tolist()

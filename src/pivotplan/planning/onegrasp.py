@@ -20,6 +20,7 @@ levels of the paper run bottom up:
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,6 +92,12 @@ class GraspFrame:
     def free_at(self, theta_deg: np.ndarray | float) -> np.ndarray:
         """Collision-free lookup at angles in degrees; between table entries both
         neighbours must be free (conservative)."""
+        if np.ndim(theta_deg) == 0:  # one angle: the same rule on Python floats
+            t1 = float(theta_deg) % 360.0
+            r1 = round(t1)  # half to even, as np.rint
+            if abs(t1 - r1) < 1e-6:
+                return np.bool_(self.free[int(r1) % 360])
+            return np.bool_(self.free[math.floor(t1) % 360] and self.free[math.ceil(t1) % 360])
         t = np.mod(np.asarray(theta_deg, dtype=float), 360.0)
         r = np.rint(t)
         exact = np.abs(t - r) < 1e-6

@@ -276,9 +276,10 @@ def exact_goal_reached(delta: float, goal_table) -> bool:
 def _lookup(table: np.ndarray, frac: float) -> np.ndarray:
     """A per-degree table read at angles ``k + frac``: both neighbours must hold."""
     t = np.asarray(table, dtype=bool)
-    if abs(frac) < 1e-6 or abs(frac - 1.0) < 1e-6:
-        return t.copy() if abs(frac) < 1e-6 else np.roll(t, -1)
-    return t & np.roll(t, -1)
+    if abs(frac) < 1e-6:
+        return t.copy()
+    after = np.concatenate((t[1:], t[:1]))  # entry k + 1
+    return after if abs(frac - 1.0) < 1e-6 else t & after
 
 
 def _backtrack_cells(j, i, d, pre, post, feasible, stable) -> np.ndarray:
