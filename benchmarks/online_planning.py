@@ -105,6 +105,21 @@ def _stats(rows: list[dict], key: str = "ms") -> str:
     return f"{np.median(ms):.3f} | {np.percentile(ms, 95):.2f} | {ms.max():.1f}"
 
 
+def _coverage(planners: list[str], rows: list[dict]) -> None:
+    """Problems solved by tilt limit (the current code)."""
+    tilts = sorted({r["tilt"] for r in rows})
+    print("\n| tilt limit | problems | " + " | ".join(planners) + " |")
+    print("|---|---|" + "---|" * len(planners))
+    for t in tilts:
+        cells = []
+        for planner in planners:
+            mine = [r for r in rows if r["planner"] == planner and r["tilt"] == t]
+            ok = sum(r["status"] == "solved" for r in mine)
+            cells.append(f"{ok} ({100.0 * ok / max(len(mine), 1):.0f}%)")
+        n = sum(1 for r in rows if r["planner"] == planners[0] and r["tilt"] == t)
+        print(f"| {t:g} | {n} | " + " | ".join(cells) + " |")
+
+
 def _compare(planners: list[str], rows: dict, poses: dict) -> None:
     """How many statuses and solved plans differ between the two trees: a plan differs when
     its modes or grasps do, or a pose number by more than 1e-9 (metres, quaternion units)."""
@@ -172,6 +187,7 @@ def main() -> None:
                 f"| {planner} | {label} | {ok}/{len(mine)} | {_stats(mine)} | "
                 f"{np.median(cpu):.3f} / {np.percentile(cpu, 95):.2f} |"
             )
+    _coverage(args.planners.split(","), rows["current"])
     if len(rows) == 2:
         _compare(args.planners.split(","), rows, poses)
     print(f"\nwall time {time.perf_counter() - t_start:.0f} s")
