@@ -329,6 +329,8 @@ def _fill_column(
     zs,
     xs,
     ys,
+    adj_ptr,
+    adj_idx,
 ):
     """Compute column j of the grid on demand: object rotation, stability, usable cells.
 
@@ -337,7 +339,8 @@ def _fill_column(
     (radians) by which the axis height error turns the object here, for the nearest
     contact and the highest axis (``mechanics.absorbs_height_error``): inf where the
     error would carry the contact under the axis, 0 without an error. ``zs, xs, ys``
-    (nv,): scratch for the vertices' world z and pivot-plane coordinates.
+    (nv,): scratch for the vertices' world z and pivot-plane coordinates; ``adj_ptr,
+    adj_idx``: the edges of P^ by vertex (see ``GraspGeometry``; empty: use ``edges``).
     """
     R = np.empty((3, 3))
     _rotate_axis_angle(n_axis, d * j * math.pi / 180.0, R)
@@ -377,7 +380,24 @@ def _fill_column(
                 x_lo = min(x_lo, xs[v])
                 x_hi = max(x_hi, xs[v])
                 y_lo = min(y_lo, ys[v])
-        if robust:
+        if robust and adj_ptr.shape[0] > 0:
+            # The edges crossing the level, each from its one endpoint below it (the
+            # few bottom vertices' lists, not every edge), ends ordered as in ``edges``.
+            for v in range(nv):
+                if zs[v] > level:
+                    continue
+                for e in range(adj_ptr[v], adj_ptr[v + 1]):
+                    w = adj_idx[e]
+                    if zs[w] <= level:
+                        continue
+                    p0 = min(v, w)
+                    p1 = max(v, w)
+                    f = (level - zs[p0]) / (zs[p1] - zs[p0])
+                    xc = xs[p0] + f * (xs[p1] - xs[p0])
+                    x_lo = min(x_lo, xc)
+                    x_hi = max(x_hi, xc)
+                    y_lo = min(y_lo, ys[p0] + f * (ys[p1] - ys[p0]))
+        elif robust:
             for e in range(edges.shape[0]):
                 p0 = edges[e, 0]
                 p1 = edges[e, 1]
@@ -427,12 +447,20 @@ def _fill_column(
     tneed[j] = t_need if st else _INF
     goal_set = goal_cells.shape[0] > 0
     nr = feasible.shape[1]
+    if not col_ok:
+        feasible[j, :] = False
+        if goal_set:
+            goal_cells[j, :] = False
+        return
+    k = (base + (row_lo - 180) - d * j) % 360  # the table entry of row 0, then one per row
     for i in range(nr):
-        k = (base + (row_lo + i - 180) - d * j) % 360
-        ok = col_ok and band[i] and (h + low_off[i] >= clearance - 1e-12) and free_table[k]
+        ok = band[i] and (h + low_off[i] >= clearance - 1e-12) and free_table[k]
         feasible[j, i] = ok
         if goal_set:
             goal_cells[j, i] = ok and goal_lookup[k]
+        k += 1
+        if k == 360:
+            k = 0
 
 
 @njit(cache=True)
@@ -624,6 +652,8 @@ def grid_search(cells, geom, lim, start):
         np.empty(hull.shape[0]),
         np.empty(hull.shape[0]),
         np.empty(hull.shape[0]),
+        adj_ptr,
+        adj_idx,
     )
     _fill_column(0, *fill_args)
     filled = 1  # columns 0 .. filled - 1 are computed
