@@ -155,6 +155,13 @@ def test_plan_files_round_trip_and_follow_the_contract(box_model, tmp_path):
     assert lines[0] == "{" and lines[-1] == "}" and lines[1] == ' "schema": "pivotplan.plan/1",'
     assert sum(line.startswith('  {"mode": ') for line in lines) == len(p.waypoints)
     assert json.loads(path.read_text()) == json.loads(json.dumps(p.to_dict(), indent=1))
+    # The planner's waypoint table is written straight from its arrays: the same text as
+    # the waypoints one by one, and the same table as the file read back.
+    from pivotplan.plans.planfile import WaypointTable, _layout
+
+    assert isinstance(p.waypoints, WaypointTable)
+    assert path.read_text() == _layout(p.to_dict())
+    assert [w.to_dict() for w in back.waypoints] == [w.to_dict() for w in p.waypoints]
 
 
 @pytest.fixture(scope="module")

@@ -89,9 +89,9 @@ class GraspFrame:
         z = R_grp2obj[:, 2]
         return float(np.arctan2(z @ self.side, z @ self.reference))
 
-    def free_at(self, theta_deg: np.ndarray | float) -> np.ndarray:
-        """Collision-free lookup at angles in degrees; between table entries both
-        neighbours must be free (conservative)."""
+    def free_at(self, theta_deg: np.ndarray | float) -> np.ndarray | np.bool_:
+        """Collision-free lookup at angles in degrees (a bool for one angle); between
+        table entries both neighbours must be free (conservative)."""
         if np.ndim(theta_deg) == 0:  # one angle: the same rule on Python floats
             t1 = float(theta_deg) % 360.0
             r1 = round(t1)  # half to even, as np.rint

@@ -65,7 +65,9 @@ class PlanGrasp:
     p2: np.ndarray
     gripper_boxes: tuple[dict, ...]
 
-    def to_dict(self) -> dict:
+    def to_dict(self, *, waypoints: bool = True) -> dict:
+        """The plan as its JSON dict (``waypoints=False``: with the waypoints left None,
+        for a writer that encodes them itself)."""
         return {
             "p1": [float(v) for v in self.p1],
             "p2": [float(v) for v in self.p2],
@@ -106,7 +108,7 @@ class Plan:
     object: dict
     settings: dict
     grasps: dict = field(default_factory=dict)
-    waypoints: tuple = ()
+    waypoints: tuple | WaypointTable = ()
     stats: dict = field(default_factory=dict)
 
     @property
@@ -127,7 +129,9 @@ class Plan:
             f"change{'' if changes == 1 else 's'}, planned in {ms:.1f} ms)"
         )
 
-    def to_dict(self) -> dict:
+    def to_dict(self, *, waypoints: bool = True) -> dict:
+        """The plan as its JSON dict (``waypoints=False``: with the waypoints left None,
+        for a writer that encodes them itself)."""
         return {
             "schema": PLAN_SCHEMA,
             "planner": self.planner,
@@ -137,7 +141,7 @@ class Plan:
             "object": self.object,
             "settings": self.settings,
             "grasps": {k: g.to_dict() for k, g in self.grasps.items()},
-            "waypoints": _waypoint_dicts(self.waypoints),
+            "waypoints": _waypoint_dicts(self.waypoints) if waypoints else None,
             "stats": self.stats,
         }
 
@@ -146,10 +150,14 @@ class Plan:
 
         One top-level field per line and one waypoint per line: as readable as an
         indented file, and written by the C encoder (``indent`` forces the pure-Python
-        one: a 163-waypoint plan took 4.9 ms to encode indented, 1.9 ms so).
+        one: a 163-waypoint plan took 4.9 ms to encode indented, 1.9 ms so); a planner's
+        waypoints (a :class:`WaypointTable`) are written straight from their arrays.
         """
         from .._files import write_atomic
 
+        wps = self.waypoints
+        if isinstance(wps, WaypointTable):
+            return write_atomic(path, _layout(self.to_dict(waypoints=False), wps.json_lines()))
         return write_atomic(path, _layout(self.to_dict()))
 
     @classmethod
@@ -433,12 +441,21 @@ def _poses(pos, quat_wxyz) -> np.ndarray:
     return T
 
 
-def _layout(d: dict) -> str:
-    """``d`` as JSON text: one top-level field per line, its waypoints one per line."""
+def _layout(d: dict, waypoint_lines: list[str] | None = None) -> str:
+    """``d`` as JSON text: one top-level field per line, its waypoints one per line (given
+    as ``waypoint_lines``, their JSON text, or encoded here)."""
     parts = []
     for key, value in d.items():
-        if key == "waypoints" and value:
-            body = "[\n" + ",\n".join("  " + json.dumps(w) for w in value) + "\n ]"
+        if key == "waypoints" and waypoint_lines is not None:
+            lines = waypoint_lines
+        elif key == "waypoints" and value:
+            lines = [json.dumps(w) for w in value]
+        else:
+            lines = []
+        if lines:
+            body = "[\n" + ",\n".join("  " + w for w in lines) + "\n ]"
+        elif key == "waypoints":
+            body = "[]"
         else:
             body = json.dumps(value)
         parts.append(f" {json.dumps(key)}: {body}")

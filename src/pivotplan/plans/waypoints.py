@@ -8,6 +8,7 @@ one reads.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import overload
@@ -101,6 +102,26 @@ class WaypointTable(Sequence):
             self.gripper_pos[i],
             self.gripper_quat_wxyz[i],
         )
+
+    def json_lines(self) -> list[str]:
+        """Each waypoint as the JSON text ``json.dumps(waypoint.to_dict())`` gives, made
+        straight from the arrays (no dicts): the plan file's waypoint lines."""
+        rows = np.concatenate(
+            [self.object_pos, self.object_quat_wxyz, self.gripper_pos, self.gripper_quat_wxyz], axis=1
+        ).tolist()
+        names: dict = {}  # the JSON of each mode and grasp name, made once
+        out = []
+        for mode, grasp, r in zip(self.modes, self.grasps, rows, strict=True):
+            m = names.get(mode) or names.setdefault(mode, json.dumps(mode))
+            g = names.get(grasp) or names.setdefault(grasp, json.dumps(grasp))
+            v = [repr(round(x, 9)) for x in r]  # json.dumps writes a float as its repr
+            out.append(
+                f'{{"mode": {m}, "grasp": {g}, "object_pos": [{v[0]}, {v[1]}, {v[2]}], '
+                f'"object_quat_wxyz": [{v[3]}, {v[4]}, {v[5]}, {v[6]}], '
+                f'"gripper_pos": [{v[7]}, {v[8]}, {v[9]}], '
+                f'"gripper_quat_wxyz": [{v[10]}, {v[11]}, {v[12]}, {v[13]}]}}'
+            )
+        return out
 
     def to_dicts(self) -> list[dict]:
         """The waypoints in file form, as :meth:`Waypoint.to_dict` gives them."""
