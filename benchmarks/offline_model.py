@@ -2,12 +2,16 @@
 
 For each mesh: faces, convex hull vertices before and after simplification, the
 exact Hausdorff distance (and its bound), stable placements, grasps, the time to
-load and clean the mesh and to build the model, the model's size on disk and
-the time to load it back from the cache. Prints a Markdown table.
+load and clean the mesh, to compute the collision-free angle table and to build the
+whole model (the table included), the model's size on disk and the time to load it
+back from the cache. Prints a Markdown table.
 
-    python benchmarks/offline_model.py [--objects DIR] [--no-normalize] [--names a,b]
+    python benchmarks/offline_model.py [--objects DIR] [--no-normalize] [--names a,b] [--repeat N]
 
-The meshes are read from $PIVOTPLAN_OBJECTS/dexnet (default ../shared/objects).
+The meshes are read from $PIVOTPLAN_OBJECTS/dexnet (default ../shared/objects). With
+``--repeat N`` each model is built N times (no cache) and the times are medians; the
+machine's other work makes single timings noisy. A first, untimed build of a small box
+pays the one-time costs (imports, loading the compiled kernels) before the table.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import resource  # noqa: E402
+import statistics  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
@@ -35,6 +40,7 @@ def main() -> None:
     parser.add_argument("--names", default=None, help="comma-separated subset")
     parser.add_argument("--no-normalize", action="store_true", help="keep millimetres")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeat", type=int, default=1, help="builds per object (medians)")
     args = parser.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -47,18 +53,27 @@ def main() -> None:
     if not paths:
         raise SystemExit(f"no meshes in {folder}; set PIVOTPLAN_OBJECTS or pass --objects")
 
+    _warm_up()
     header = (
         "| object | faces | watertight | hull verts | simplified | Hausdorff (% diag) | bound | "
-        "placements | grasps | free angles | load+clean s | build s | total s | cache MB | "
+        "placements | grasps | free angles | load+clean s | table s | build s | total s | cache MB | "
         "cache load ms |"
     )
     print(header)
-    print("|" + "|".join("---" for _ in range(15)) + "|")
-    totals = []
+    print("|" + "|".join("---" for _ in range(16)) + "|")
+    totals, tables, builds = [], [], []
     with tempfile.TemporaryDirectory() as cache:
         for path in paths:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
+                # (total, table, build) seconds of each build; the last one fills the cache.
+                runs = []
+                for _ in range(args.repeat - 1):
+                    t0 = time.perf_counter()
+                    m = pivotplan.prepare(
+                        path, units="mm", normalize=not args.no_normalize, seed=args.seed, cache=False
+                    )
+                    runs.append((time.perf_counter() - t0, m.timings["gripper angles"], m.build_seconds))
                 t0 = time.perf_counter()
                 report = pivotplan.prepare_with_report(
                     path,
@@ -67,16 +82,18 @@ def main() -> None:
                     seed=args.seed,
                     cache=cache,
                 )
-                total = time.perf_counter() - t0
+                m = report.model
+                runs.append((time.perf_counter() - t0, m.timings["gripper angles"], m.build_seconds))
+                total, table, build = (statistics.median(r[i] for r in runs) for i in range(3))
                 t1 = time.perf_counter()
                 again = pivotplan.prepare_with_report(
                     path, units="mm", normalize=not args.no_normalize, seed=args.seed, cache=cache
                 )
                 load_ms = (time.perf_counter() - t1) * 1000
             assert again.cached
-            m = report.model
-            build = m.build_seconds
             totals.append(total)
+            tables.append(table)
+            builds.append(build)
             d = m.mesh.diagonal
             print(
                 f"| {path.stem} | {m.mesh.raw_faces} | "
@@ -84,16 +101,30 @@ def main() -> None:
                 f"{len(m.hull.vertices)} | {len(m.hull.simplified_vertices)} | "
                 f"{100 * m.hull.hausdorff / d:.3f} | {100 * m.hull.hausdorff_bound / d:.2f} | "
                 f"{len(m.placements)} | {len(m.grasps)} | {m.collision_free.mean():.0%} | "
-                f"{total - build:.2f} | {build:.2f} | {total:.2f} | "
+                f"{total - build:.2f} | {table:.2f} | {build:.2f} | {total:.2f} | "
                 f"{report.cache_path.stat().st_size / 1e6:.2f} | {load_ms:.1f} |",
                 flush=True,
             )
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    repeat = f", medians of {args.repeat} builds" if args.repeat > 1 else ""
     print(
-        f"\n{len(totals)} objects, one core: total {sum(totals):.1f} s, "
+        f"\n{len(totals)} objects, one core{repeat}: total {sum(totals):.1f} s, "
         f"mean {sum(totals) / len(totals):.2f} s, max {max(totals):.2f} s per object; "
-        f"peak memory {peak:.0f} MB"
+        f"table mean {statistics.mean(tables):.2f} s, max {max(tables):.2f} s; "
+        f"build mean {statistics.mean(builds):.2f} s, max {max(builds):.2f} s; peak memory {peak:.0f} MB"
     )
+
+
+def _warm_up() -> None:
+    """Build the model of a small box once: imports and compiled kernels load here, not
+    in the first object's times."""
+    import trimesh
+
+    with tempfile.TemporaryDirectory() as folder, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        path = Path(folder) / "warm-up.stl"
+        trimesh.creation.box(extents=(0.06, 0.04, 0.03)).export(path)
+        pivotplan.prepare(path, cache=False)
 
 
 if __name__ == "__main__":

@@ -1,9 +1,13 @@
 import numpy as np
+import pytest
 import trimesh
 
+import pivotplan
 from pivotplan.model.collision import ObjectCollider, collision_free_angles
 from pivotplan.model.grasps import GraspSet
 from pivotplan.model.gripper import Gripper
+
+from .conftest import DEXNET_NAMES, needs_dexnet
 
 
 def _one_grasp(p1, p2, reference):
@@ -82,3 +86,127 @@ def test_fingers_clear_a_thin_plate_at_every_angle_but_the_palm_does_not():
     assert free[0]  # z = -world z: coming down onto the top edge
     assert not free[180]
     assert 0 < free.sum() < 180
+
+
+# The compiled screen (ObjectCollider.groups_collide, screen=True) must give FCL's answers,
+# box for box: the reference path (screen=False) asks FCL about every box.
+
+
+def test_plate_free_angles_are_the_palm_section_clearing_the_plate_section():
+    # A plate 12 x 2 x 30 cm grasped across its 12 cm by the default gripper: the fingers
+    # stand outside |x| <= 6 cm at every angle and the palm spans the plate's x.
+    a, b = 0.01, 0.15  # half sizes along y and z
+    plate = trimesh.creation.box(extents=[0.12, 2 * a, 2 * b])
+    grasp = _one_grasp([-0.06, 0, 0], [0.06, 0, 0], reference=[0, 0, 1])
+    gripper = Gripper.default()
+    palm = gripper.boxes(0.12)[2]
+    assert palm.half_extents[0] >= 0.06  # the palm spans the plate: a 2D question
+    expected = np.zeros(360, bool)
+    for k in range(360):
+        t = np.radians(k)
+        # Gripper z and y in the object's (y, z) plane (reference z, axis x: see
+        # GraspSet.grp2obj_rotations).
+        z = np.array([-np.sin(t), np.cos(t)])
+        y = np.array([np.cos(t), np.sin(t)])
+        overlap, gap = _rectangles_overlap(
+            np.zeros(2),
+            np.eye(2),
+            (a, b),
+            palm.center[2] * z,
+            (y, z),
+            (palm.half_extents[1], palm.half_extents[2]),
+        )
+        expected[k] = not overlap
+        assert overlap or gap > 1e-6  # no angle is a near miss: the answer is plain
+    # Blocked facing the plate's edges (palm towards +-z), free facing its sides.
+    assert not expected[0] and not expected[180] and expected[90] and expected[270]
+    assert 0 < expected.sum() < 360
+    collider = ObjectCollider(plate.vertices, plate.faces)
+    for screen in (True, False):
+        free = collision_free_angles(collider, grasp, gripper, screen=screen)[0]
+        assert free.tolist() == expected.tolist()
+
+
+def test_the_screen_gives_fcl_answers_for_boxes_at_the_surface():
+    # Boxes tilted a little, their lowest corner from 1 mm inside the cube's top face to
+    # 1 mm above it: the screen settles the clear cases and leaves the near ones to FCL.
+    cube = trimesh.creation.box(extents=[1, 1, 1])
+    collider = ObjectCollider(cube.vertices, cube.faces)
+    tilt = np.radians(3.0)
+    R = np.array([[1, 0, 0], [0, np.cos(tilt), -np.sin(tilt)], [0, np.sin(tilt), np.cos(tilt)]])
+    half = np.array([0.1, 0.1, 0.1])
+    lowest = np.abs(R[2]) @ half  # the box's reach below its centre along z
+    gaps = np.array([-1e-3, -1e-5, -1e-7, 0.0, 1e-7, 1e-5, 1e-3])
+    centers = np.column_stack([np.zeros(len(gaps)), np.zeros(len(gaps)), 0.5 + lowest + gaps])
+    rotations = np.tile(R, (len(gaps), 1, 1))
+    halves = np.tile(half, (len(gaps), 1))
+    exact = collider.boxes_collide(centers, rotations, halves)
+    assert exact[0] and not exact[-1]
+    assert collider.boxes_collide(centers, rotations, halves, screen=True).tolist() == exact.tolist()
+
+
+def test_the_screen_does_not_depend_on_the_order_of_the_boxes():
+    # A sweep lets the screen skip what was far at the angle before; shuffled, the same
+    # boxes have no sweep to follow, and the answers must not change.
+    mesh = trimesh.creation.torus(major_radius=0.05, minor_radius=0.02)
+    rng = np.random.default_rng(0)
+    gripper = Gripper.default()
+    grasps = _one_grasp([-0.07, 0, 0], [-0.03, 0, 0], reference=[0, 0, 1])
+    collider = ObjectCollider(mesh.vertices, mesh.faces)
+    angles = 2 * np.pi * np.arange(360) / 360
+    R = grasps.grp2obj_rotations(0, angles)  # (360, 3, 3)
+    box_c, box_h = gripper.box_arrays(float(grasps.width[0]))
+    centers = grasps.center[0] + np.einsum("aij,bj->abi", R, box_c)  # (360, 3 boxes, 3)
+    rotations = np.repeat(R[:, None], 3, axis=1)
+    halves = np.broadcast_to(box_h, (360, 3, 3))
+    swept = collider.groups_collide(centers, rotations, halves)
+    order = rng.permutation(360)
+    shuffled = np.empty(360, bool)
+    shuffled[order] = collider.groups_collide(centers[order], rotations[order], halves[order])
+    exact = collider.groups_collide(centers, rotations, halves, screen=False)
+    assert 0 < exact.sum() < 360
+    assert swept.tolist() == exact.tolist()
+    assert shuffled.tolist() == exact.tolist()
+
+
+def test_the_screen_agrees_with_fcl_on_random_boxes_about_a_concave_part():
+    from scipy.spatial.transform import Rotation
+
+    mesh = trimesh.creation.annulus(r_min=0.02, r_max=0.05, height=0.03)
+    collider = ObjectCollider(mesh.vertices, mesh.faces)
+    rng = np.random.default_rng(3)
+    n = 2000
+    centers = rng.uniform(-0.07, 0.07, (n, 3))
+    rotations = Rotation.random(n, random_state=3).as_matrix()
+    halves = rng.uniform(0.001, 0.03, (n, 3))
+    exact = collider.boxes_collide(centers, rotations, halves)
+    assert 0.2 < exact.mean() < 0.8
+    assert collider.boxes_collide(centers, rotations, halves, screen=True).tolist() == exact.tolist()
+
+
+def _free_angles_both_ways(model, n_grasps=None):
+    from pivotplan.model.pipeline import _hull_planes
+
+    collider = ObjectCollider(model.mesh.vertices, model.mesh.faces, _hull_planes(model.hull))
+    grasps = model.grasps if n_grasps is None else model.grasps.subset(np.arange(n_grasps))
+    exact = collision_free_angles(collider, grasps, model.gripper, screen=False)
+    return model.collision_free[: len(grasps)], exact
+
+
+@needs_dexnet
+def test_a_dexnet_model_table_is_what_fcl_alone_gives():
+    model = pivotplan.prepare("dexnet:bar_clamp", cache=False)
+    table, exact = _free_angles_both_ways(model, n_grasps=24)
+    assert 0 < exact.mean() < 1
+    assert np.array_equal(table, exact)
+
+
+@needs_dexnet
+@pytest.mark.slow
+@pytest.mark.parametrize("normalize", [True, False])
+@pytest.mark.parametrize("name", DEXNET_NAMES)
+def test_every_dexnet_model_table_is_what_fcl_alone_gives(name, normalize):
+    table, exact = _free_angles_both_ways(
+        pivotplan.prepare(f"dexnet:{name}", normalize=normalize, cache=False)
+    )
+    assert np.array_equal(table, exact)
