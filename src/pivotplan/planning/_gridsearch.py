@@ -485,6 +485,194 @@ def _swing_ok(j, basic, tneed, max_turn, max_swing):
 
 
 @njit(cache=True)
+def _release_code(
+    Rj,
+    axis_t,
+    angle_t,
+    n_t,
+    theta,
+    x_obj,
+    ref,
+    side,
+    F,
+    hull,
+    adj_ptr,
+    adj_idx,
+    center,
+    rows_t,
+    heights,
+    known,
+    a_t,
+    b_t,
+    corners,
+    cos_tilt,
+    clearance,
+    z_min,
+    z_max,
+    hausdorff,
+):
+    """The stage-2 code (0 ok, 1 tilt, 2 table, 3 workspace height) of releasing at
+    relative angle ``theta`` (degrees) after the roll ``Rot(axis_t, angle_t k / n_t) @
+    Rj``, k = 0..n_t, of a goal-set column. Along the roll the gripper's -z_world is
+    a(t) cos(theta) + b(t) sin(theta): one table per column (made with the roll's rows
+    when first needed, ``known[0] == 0``) settles the tilt before the full check."""
+    if known[0] == 0:
+        known[0] = _roll_rows(Rj, axis_t, angle_t, n_t, rows_t, 0, n_t)
+        for k in range(n_t + 1):
+            a_t[k] = rows_t[k, 0] * ref[0] + rows_t[k, 1] * ref[1] + rows_t[k, 2] * ref[2]
+            b_t[k] = rows_t[k, 0] * side[0] + rows_t[k, 1] * side[1] + rows_t[k, 2] * side[2]
+    ct = math.cos(theta * math.pi / 180.0)
+    st = math.sin(theta * math.pi / 180.0)
+    for k in range(n_t + 1):
+        if -(a_t[k] * ct + b_t[k] * st) < cos_tilt - 1e-12:
+            return 1
+    _frame(theta, x_obj, ref, side, F)
+    return _roll_code(
+        Rj,
+        axis_t,
+        angle_t,
+        n_t,
+        F,
+        hull,
+        adj_ptr,
+        adj_idx,
+        center,
+        rows_t,
+        heights,
+        known,
+        corners,
+        cos_tilt,
+        clearance,
+        z_min,
+        z_max,
+        hausdorff,
+    )
+
+
+@njit(cache=True)
+def _push(pending, n, j, r, total, value):
+    """Append a goal candidate (column, row, total cost, its angle) to ``pending`` (m, 4),
+    grown by doubling; returns the array and the new count."""
+    if n == pending.shape[0]:
+        grown = np.empty((2 * n, 4))
+        grown[:n] = pending
+        pending = grown
+    pending[n, 0] = j
+    pending[n, 1] = r
+    pending[n, 2] = total
+    pending[n, 3] = value
+    return pending, n + 1
+
+
+@njit(cache=True)
+def _settle(
+    pending,
+    n_pending,
+    best,
+    goal_set,
+    R_col,
+    R_f,
+    F_f,
+    F,
+    x_obj,
+    ref,
+    side,
+    hull,
+    adj_ptr,
+    adj_idx,
+    center,
+    corners,
+    rows_t,
+    heights,
+    known,
+    a_t,
+    b_t,
+    cos_tilt,
+    clearance,
+    z_min,
+    z_max,
+    hausdorff,
+    step,
+    row0,
+):
+    """Check the goal cells set aside (``pending[:n_pending]``: column, row, total cost,
+    angle) cheapest first, in the order they were met among equal costs, until one checks
+    out: it is the best of them, as it would have been had each been checked when met.
+    Those after it cost as much or more, so all are settled.
+
+    Returns (best, j, r, goal_psi, R_goal): j = -1 when none beat ``best``.
+    """
+    order = np.argsort(pending[:n_pending, 2], kind="mergesort")
+    col = -1
+    R_t = np.eye(3)
+    axis_t = np.zeros(3)
+    angle_t = 0.0
+    n_t = 1
+    for q in order:
+        total = pending[q, 2]
+        if total >= best:
+            break
+        j = int(pending[q, 0])
+        r = int(pending[q, 1])
+        if not goal_set:
+            code, _ = rolling_feasible(
+                R_col[j],
+                R_f,
+                F_f,
+                hull,
+                adj_ptr,
+                adj_idx,
+                hausdorff,
+                corners,
+                center,
+                cos_tilt,
+                clearance,
+                z_min,
+                z_max,
+                step,
+            )
+            if code == 0:
+                return total, j, r, pending[q, 3], R_f
+            continue
+        if j != col:  # the column's roll, as the sweep made it
+            col = j
+            R_t = yaw_towards(R_f, R_col[j])
+            axis_t, angle_t = relative_axis_angle(R_col[j], R_t)
+            n_t = max(1, int(math.ceil(angle_t / step - 1e-9)))
+            known[0] = 0
+            known[1] = 0
+        code = _release_code(
+            R_col[j],
+            axis_t,
+            angle_t,
+            n_t,
+            pending[q, 3],
+            x_obj,
+            ref,
+            side,
+            F,
+            hull,
+            adj_ptr,
+            adj_idx,
+            center,
+            rows_t,
+            heights,
+            known,
+            a_t,
+            b_t,
+            corners,
+            cos_tilt,
+            clearance,
+            z_min,
+            z_max,
+            hausdorff,
+        )
+        if code == 0:
+            return total, j, r, float(r - row0), R_t
+    return best, -1, -1, 0.0, R_f
+
+
+@njit(cache=True)
 def grid_search(cells, geom, lim, start):
     """Least-gripper-rotation path on the grid, one direction of object rotation.
 
@@ -673,13 +861,65 @@ def grid_search(cells, geom, lim, start):
     R_goal = R_f.copy()
     tried = np.zeros(nr, dtype=np.bool_)
     last = -1  # the last column with a reachable cell
-    # Scratch of the goal set's rolls (grown when a roll needs more steps).
-    a_t = np.empty(1)
-    b_t = np.empty(1)
-    rows_t = np.empty((1, 3))
-    heights = np.empty(1)
+    # Scratch of the goal set's rolls.
+    m_t = int(math.ceil(math.pi / step)) + 2  # steps of the longest roll, and one
+    a_t = np.empty(m_t)
+    b_t = np.empty(m_t)
+    rows_t = np.empty((m_t, 3))
+    heights = np.empty(m_t)
     known = np.zeros(3, dtype=np.int64)
+    # Once a path is known, the goal cells that might beat it are set aside, not checked
+    # at once (a sweep improves its best path a little at almost every column: more
+    # object turn, less roll), and settled cheapest first (:func:`_settle`) at columns
+    # further apart (1, 2, 4, then every 8 after the first path) and at the end: a few
+    # roll checks instead of tens, and a bound still tight enough to stop the sweep.
+    pending = np.empty((16, 4))
+    n_pending = 0
+    settle_at = J1
+    gap = 1
+    settle_args = (
+        goal_set,
+        R_col,
+        R_f,
+        F_f,
+        F,
+        x_obj,
+        ref,
+        side,
+        hull,
+        adj_ptr,
+        adj_idx,
+        center,
+        corners,
+        rows_t,
+        heights,
+        known,
+        a_t,
+        b_t,
+        cos_tilt,
+        clearance,
+        z_min,
+        z_max,
+        hausdorff,
+        step,
+        row0,
+    )
+    R_t = np.eye(3)
+    axis_t = np.zeros(3)
+    angle_t = 0.0
+    n_t = 1
     for j in range(J1):
+        if j_goal >= 0 and settle_at == J1:
+            settle_at = j  # the first path is known: settle from here on
+        if n_pending > 0 and j >= settle_at:
+            b, jj, rr, psi, Rg = _settle(pending, n_pending, best, *settle_args)
+            if jj >= 0:
+                best, j_goal, r_goal, goal_psi = b, jj, rr, psi
+                if goal_set:
+                    R_goal[:, :] = Rg
+            n_pending = 0
+            gap = min(2 * gap, 8)
+            settle_at = j + gap
         # stable[j] (the grid's pivot columns): the height error turns the object by at
         # most max_swing here, every column it may turn into is stable (basic), and
         # the run of such columns from j on reaches one where the error is within
@@ -755,6 +995,9 @@ def grid_search(cells, geom, lim, start):
             if total0 + roll0 >= best:
                 continue
             reached += 1
+            if j_goal >= 0:  # a path is known: better ones are checked at the end
+                pending, n_pending = _push(pending, n_pending, j, r, total0 + roll0, g)
+                continue
             code, angle = rolling_feasible(
                 R_col[j],
                 R_f,
@@ -792,14 +1035,19 @@ def grid_search(cells, geom, lim, start):
         if cmin + roll_t >= best:
             continue
         n_t = max(1, int(math.ceil(angle_t / step - 1e-9)))
-        if heights.shape[0] < n_t + 1:
-            a_t = np.empty(n_t + 1)
-            b_t = np.empty(n_t + 1)
-            rows_t = np.empty((n_t + 1, 3))
-            heights = np.empty(n_t + 1)
         known[0] = 0  # nothing known of this column's roll yet (made when first needed)
         known[1] = 0
         Rj = R_col[j]
+        if j_goal >= 0:
+            # A path is known: set the goal cells that might beat it aside, in the order
+            # they would be tried (by cost, then row: one roll for the whole column).
+            for i in range(nr):
+                if goal_cells[j, i] and c[i] + roll_t < best:
+                    if pivot_end_ok or ((j == 0 or not stable[j - 1]) and pre[j, i] == c[i]):
+                        reached += 1
+                        theta = theta0 + (i - row0) - d * j
+                        pending, n_pending = _push(pending, n_pending, j, i, c[i] + roll_t, theta)
+            continue
         for i in range(nr):
             tried[i] = False
         while True:
@@ -815,28 +1063,16 @@ def grid_search(cells, geom, lim, start):
             if not (pivot_end_ok or ((j == 0 or not stable[j - 1]) and pre[j, r] == rc)):
                 continue
             reached += 1
-            if known[0] == 0:  # the roll's rows, and the tilt table on them
-                known[0] = _roll_rows(Rj, axis_t, angle_t, n_t, rows_t, 0, n_t)
-                for k in range(n_t + 1):
-                    a_t[k] = rows_t[k, 0] * ref[0] + rows_t[k, 1] * ref[1] + rows_t[k, 2] * ref[2]
-                    b_t[k] = rows_t[k, 0] * side[0] + rows_t[k, 1] * side[1] + rows_t[k, 2] * side[2]
             theta = theta0 + (r - row0) - d * j
-            ct = math.cos(theta * math.pi / 180.0)
-            st = math.sin(theta * math.pi / 180.0)
-            tilt_ok = True
-            for k in range(n_t + 1):
-                if -(a_t[k] * ct + b_t[k] * st) < cos_tilt - 1e-12:
-                    tilt_ok = False
-                    break
-            if not tilt_ok:
-                code2 = 1
-                continue
-            _frame(theta, x_obj, ref, side, F)
-            code = _roll_code(
+            code = _release_code(
                 Rj,
                 axis_t,
                 angle_t,
                 n_t,
+                theta,
+                x_obj,
+                ref,
+                side,
                 F,
                 hull,
                 adj_ptr,
@@ -845,6 +1081,8 @@ def grid_search(cells, geom, lim, start):
                 rows_t,
                 heights,
                 known,
+                a_t,
+                b_t,
                 corners,
                 cos_tilt,
                 clearance,
@@ -864,6 +1102,12 @@ def grid_search(cells, geom, lim, start):
                 goal_psi = float(r - row0)
                 R_goal[:, :] = R_t
             break
+    if n_pending > 0:  # the goal cells set aside: the best of them, if one beats the path known
+        b, jj, rr, psi, Rg = _settle(pending, n_pending, best, *settle_args)
+        if jj >= 0:
+            best, j_goal, r_goal, goal_psi = b, jj, rr, psi
+            if goal_set:
+                R_goal[:, :] = Rg
     return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal, last
 
 
