@@ -92,3 +92,13 @@ def test_one_quaternion_and_cross3_give_the_batch_results_bit_for_bit():
         assert np.array_equal(matrix_from_quaternion(q), matrix_from_quaternion(q[None])[0])
         a, b = rng.normal(size=(2, 3))
         assert np.array_equal(cross3(a, b), np.cross(a, b))
+
+
+def test_the_planners_compiled_quaternions_are_quaternion_from_matrix_bit_for_bit():
+    from pivotplan.geometry.rotations import matrix_from_quaternion, quaternion_from_matrix
+    from pivotplan.planning._positions import quaternions_from_matrices
+
+    rng = np.random.default_rng(5)
+    q = np.concatenate([rng.normal(size=(5000, 4)), np.eye(4), rng.normal(size=(500, 4)) * [1e-9, 1, 1, 1]])
+    R = np.ascontiguousarray(matrix_from_quaternion(q))  # every branch of Shepperd's method
+    assert np.array_equal(quaternions_from_matrices(R), quaternion_from_matrix(R))

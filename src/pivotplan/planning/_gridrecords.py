@@ -112,7 +112,7 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
 def _compile() -> None:
     """Call every kernel once on tiny inputs of the planner's argument types."""
     from ._gridsearch import backtrack, grid_rows, roll_rotations, search_both, stage_one
-    from ._positions import integrate_positions, pivot_vertices, slide_tests
+    from ._positions import integrate_positions, pivot_vertices, quaternions_from_matrices, slide_tests
 
     eye = np.eye(3)
     v3 = np.array([1.0, 0.0, 0.0])
@@ -154,6 +154,7 @@ def _compile() -> None:
     grid_rows(v3, eye, np.zeros((1, 3)), 0.5)
     roll_rotations(eye, eye, 0.1)
     pivot_vertices(np.stack([eye, eye]), np.zeros((1, 3)), 0.0)
+    quaternions_from_matrices(np.stack([eye, eye]))
     slide_tests(
         np.stack([eye, eye]),
         np.ones(2, dtype=bool),

@@ -257,3 +257,65 @@ def slide_tests(R_obj, pivot, x_obj, grasp_center, P_hat, edges, hausdorff, robu
             jam[k, c, 2] = a0[0] * d1 - a0[1] * d0
         slide[k] = True
     return slide, jam
+
+
+@njit(cache=True)
+def quaternions_from_matrices(R):
+    """``geometry.rotations.quaternion_from_matrix`` of ``(n, 3, 3)`` rotations, compiled:
+    the same arithmetic (Shepperd's method: divide by the largest of 4w^2, 4x^2, 4y^2,
+    4z^2; unit norm; w >= 0) and so the same bits, ``(n, 4)``."""
+    n = R.shape[0]
+    q = np.empty((n, 4))
+    for m in range(n):
+        a = R[m]
+        c0 = 1 + a[0, 0] + a[1, 1] + a[2, 2]
+        c1 = 1 + a[0, 0] - a[1, 1] - a[2, 2]
+        c2 = 1 - a[0, 0] + a[1, 1] - a[2, 2]
+        c3 = 1 - a[0, 0] - a[1, 1] + a[2, 2]
+        k = 0
+        best = c0
+        if c1 > best:
+            k, best = 1, c1
+        if c2 > best:
+            k, best = 2, c2
+        if c3 > best:
+            k, best = 3, c3
+        r = math.sqrt(max(best, 1e-300))
+        s = 0.5 / r
+        if k == 0:
+            v0, v1, v2, v3 = (
+                0.5 * r,
+                (a[2, 1] - a[1, 2]) * s,
+                (a[0, 2] - a[2, 0]) * s,
+                (a[1, 0] - a[0, 1]) * s,
+            )
+        elif k == 1:
+            v0, v1, v2, v3 = (
+                (a[2, 1] - a[1, 2]) * s,
+                0.5 * r,
+                (a[0, 1] + a[1, 0]) * s,
+                (a[0, 2] + a[2, 0]) * s,
+            )
+        elif k == 2:
+            v0, v1, v2, v3 = (
+                (a[0, 2] - a[2, 0]) * s,
+                (a[0, 1] + a[1, 0]) * s,
+                0.5 * r,
+                (a[1, 2] + a[2, 1]) * s,
+            )
+        else:
+            v0, v1, v2, v3 = (
+                (a[1, 0] - a[0, 1]) * s,
+                (a[0, 2] + a[2, 0]) * s,
+                (a[1, 2] + a[2, 1]) * s,
+                0.5 * r,
+            )
+        norm = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2 + v3 * v3)
+        v0, v1, v2, v3 = v0 / norm, v1 / norm, v2 / norm, v3 / norm
+        if v0 < 0:  # q and -q are the same rotation: the hemisphere w >= 0
+            v0, v1, v2, v3 = -v0, -v1, -v2, -v3
+        q[m, 0] = v0
+        q[m, 1] = v1
+        q[m, 2] = v2
+        q[m, 3] = v3
+    return q

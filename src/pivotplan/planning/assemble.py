@@ -6,7 +6,6 @@ import time
 
 import numpy as np
 
-from ..geometry.rotations import quaternion_from_matrix
 from ..plans.planfile import Plan, PlanGrasp, PlanStatus, WaypointTable
 
 __all__ = ["build_plan", "motion_stats"]
@@ -40,7 +39,9 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
         names += [seg.gf.key] * len(seg.modes)
     if status is PlanStatus.SOLVED and segments:
         n = len(modes)
-        q = quaternion_from_matrix(np.concatenate(R_obj + R_grp))  # one call: object, then gripper
+        from ._positions import quaternions_from_matrices  # quaternion_from_matrix, compiled
+
+        q = quaternions_from_matrices(np.concatenate(R_obj + R_grp))  # object, then gripper
         waypoints: WaypointTable | tuple = WaypointTable(
             tuple(modes), tuple(names), np.concatenate(obj_pos), q[:n], np.concatenate(grp_pos), q[n:]
         )
