@@ -845,9 +845,6 @@ def grid_search(cells, geom, lim, start):
     )
     _fill_column(0, *fill_args)
     filled = 1  # columns 0 .. filled - 1 are computed
-    # Columns a height error may turn the object into: at most ceil(max_swing) on
-    # either side, which the look-ahead fills first.
-    K = int(math.ceil(max_swing * 180.0 / math.pi - 1e-9))
     sstate = np.zeros(J1, dtype=np.int8)  # stable[j]: 0 unknown, 1 yes, 2 no
     any_source = False
     for i in range(nr):
@@ -929,9 +926,16 @@ def grid_search(cells, geom, lim, start):
             e = j
             val = False
             while e < J1:
-                while filled < J1 and filled <= e + K:
+                # Column e, and the columns its height error may turn the object into
+                # when that is more than max_turn (only then does _swing_ok read them).
+                while filled < J1 and filled <= e:
                     _fill_column(filled, *fill_args)
                     filled += 1
+                if basic[e] and max_turn < tneed[e] <= max_swing:
+                    reach = e + int(math.ceil(tneed[e] * 180.0 / math.pi - 1e-9))
+                    while filled < J1 and filled <= reach:
+                        _fill_column(filled, *fill_args)
+                        filled += 1
                 if not _swing_ok(e, basic, tneed, max_turn, max_swing):
                     break
                 if tneed[e] <= max_turn:
