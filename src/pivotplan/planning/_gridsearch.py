@@ -291,6 +291,15 @@ def _frame(theta_deg, x_obj, ref, side, out):
 
 
 @njit(cache=True)
+def _plane_coordinates(Rj, P_hat, v, w2, plane_x, plane_y, xs, ys):
+    """Vertex v's pivot-plane coordinates at rotation Rj into xs, ys (``w2``: its world z)."""
+    w0 = Rj[0, 0] * P_hat[v, 0] + Rj[0, 1] * P_hat[v, 1] + Rj[0, 2] * P_hat[v, 2]
+    w1 = Rj[1, 0] * P_hat[v, 0] + Rj[1, 1] * P_hat[v, 1] + Rj[1, 2] * P_hat[v, 2]
+    xs[v] = plane_x[0] * w0 + plane_x[1] * w1 + plane_x[2] * w2
+    ys[v] = plane_y[0] * w0 + plane_y[1] * w1 + plane_y[2] * w2
+
+
+@njit(cache=True)
 def _fill_column(
     j,
     d,
@@ -352,15 +361,10 @@ def _fill_column(
     zmin = _INF
     nv = P_hat.shape[0]
     for v in range(nv):
-        w0 = Rj[0, 0] * P_hat[v, 0] + Rj[0, 1] * P_hat[v, 1] + Rj[0, 2] * P_hat[v, 2]
-        w1 = Rj[1, 0] * P_hat[v, 0] + Rj[1, 1] * P_hat[v, 1] + Rj[1, 2] * P_hat[v, 2]
         w2 = Rj[2, 0] * P_hat[v, 0] + Rj[2, 1] * P_hat[v, 1] + Rj[2, 2] * P_hat[v, 2]
         zs[v] = w2
         if w2 < zmin:
             zmin = w2
-        if gravity_ok:
-            xs[v] = plane_x[0] * w0 + plane_x[1] * w1 + plane_x[2] * w2
-            ys[v] = plane_y[0] * w0 + plane_y[1] * w1 + plane_y[2] * w2
     h = zc - zmin
     col_ok = h >= z_min - 1e-12 and h + hausdorff <= z_max + 1e-12
     # Bottom level: robust Theorem 1 against the contact set of Theorem 3.
@@ -375,11 +379,23 @@ def _fill_column(
         x_lo = _INF
         x_hi = -_INF
         y_lo = _INF
+        # Pivot-plane coordinates of the vertices below the level and of their
+        # neighbours (the ends of the crossing edges): the others are not needed.
         for v in range(nv):
             if zs[v] <= level:
+                _plane_coordinates(Rj, P_hat, v, zs[v], plane_x, plane_y, xs, ys)
                 x_lo = min(x_lo, xs[v])
                 x_hi = max(x_hi, xs[v])
                 y_lo = min(y_lo, ys[v])
+                if robust and adj_ptr.shape[0] > 0:
+                    for e in range(adj_ptr[v], adj_ptr[v + 1]):
+                        w = adj_idx[e]
+                        if zs[w] > level:
+                            _plane_coordinates(Rj, P_hat, w, zs[w], plane_x, plane_y, xs, ys)
+        if robust and adj_ptr.shape[0] == 0:  # every vertex may end a crossing edge
+            for v in range(nv):
+                if zs[v] > level:
+                    _plane_coordinates(Rj, P_hat, v, zs[v], plane_x, plane_y, xs, ys)
         if robust and adj_ptr.shape[0] > 0:
             # The edges crossing the level, each from its one endpoint below it (the
             # few bottom vertices' lists, not every edge), ends ordered as in ``edges``.
