@@ -14,6 +14,11 @@ waypoints), ``on-grasp``, ``tilt``, ``workspace``, ``table`` and ``object-collis
 (Theorem 1), ``no-slip`` (Theorem 2), ``stats``, ``format`` (missing or malformed
 fields, non-finite numbers) and ``quaternion`` (see :mod:`.reading`). How closely each
 must hold is a :class:`CheckTolerances`.
+
+The rules are computed for all waypoints at once: :mod:`.reading` turns a plan into
+arrays, :mod:`.contacts` finds the vertices on the table at every waypoint,
+:mod:`.clearance` tests the gripper boxes against the mesh in windows of waypoints, and
+:mod:`.mesh` keeps what they build from a mesh for the next plan of the same object.
 """
 
 from .checker import check_plan

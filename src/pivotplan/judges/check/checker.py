@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 
 import numpy as np
 
-from ...model.collision import ObjectCollider
 from ...plans.planfile import Plan, PlanStatus
 from .reading import read_plan
 from .report import CheckReport, Violation
@@ -51,6 +49,13 @@ def check_plan(
         A plan that is not solved has nothing to check: its report is not ``ok`` and
         has no violations when it has no waypoints (as the contract asks). A solved plan
         needs waypoints.
+
+    Notes
+    -----
+    What the checker builds from a mesh (FCL's hierarchy, the convex hull, the vertices
+    that can touch the table) is kept for the last few meshes (:mod:`.mesh`), found by
+    the arrays' numbers, so the first plan of an object pays for it and later ones do
+    not: a few milliseconds a plan of 300 waypoints, all rules on the full mesh.
     """
     t = tolerances or CheckTolerances()
     if step_deg is not None:
@@ -66,13 +71,11 @@ def check_plan(
         return CheckReport((), 0, solved=False)
     if not plan.waypoints:
         return CheckReport((Violation(None, "format", 0.0, "a solved plan has no waypoints"),), 0)
-    V, F = _mesh_arrays(vertices_obj, faces)
-    arrays, out = read_plan(plan, V, t)
+    arrays, out = read_plan(plan, *_mesh_arrays(vertices_obj, faces), t)
     if arrays is None:  # no pose to judge the geometric rules on: report what is unreadable
         return CheckReport(tuple(sorted(out, key=_order)), 0)
-    collider = _collider(V, F)
     for check in RULE_CHECKS.values():
-        out.extend(check(arrays, collider))
+        out.extend(check(arrays))
     return CheckReport(tuple(sorted(out, key=_order)), len(plan.waypoints))
 
 
@@ -95,23 +98,3 @@ def _mesh_arrays(mesh, faces) -> tuple[np.ndarray, np.ndarray]:
 
 def _order(v: Violation) -> int:
     return -1 if v.waypoint is None else v.waypoint
-
-
-_COLLIDERS: dict = {}
-
-
-def _collider(V: np.ndarray, faces: np.ndarray) -> ObjectCollider:
-    """An ObjectCollider for this mesh, reused across plans of the same object."""
-    key = hashlib.sha1(np.ascontiguousarray(V).tobytes() + np.ascontiguousarray(faces).tobytes()).hexdigest()
-    if key not in _COLLIDERS:
-        if len(_COLLIDERS) >= 4:
-            _COLLIDERS.pop(next(iter(_COLLIDERS)))
-        # A 26-sided bounding polytope settles the boxes far from the object without FCL:
-        # far cheaper than the hull's hundreds of facets, and FCL decides the rest.
-        d = np.array(
-            [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)]
-        )
-        d = d / np.linalg.norm(d, axis=1, keepdims=True)
-        planes = np.column_stack([d, -(V @ d.T).max(axis=0)])
-        _COLLIDERS[key] = ObjectCollider(V, faces, planes=planes)
-    return _COLLIDERS[key]
