@@ -54,7 +54,15 @@ def _summary_lines(report, seconds: float) -> list[str]:
     ext = np.ptp(m.mesh.vertices, axis=0)
     lines = [f"object      {m.name}  ({m.mesh_path})"]
     state = "watertight" if m.mesh.raw_watertight else "not watertight as read"
-    lines.append(f"mesh        {s['raw_faces']} faces in the file, {s['faces']} after cleaning; {state}")
+    red = s["reduction"]
+    if red is None:
+        lines.append(f"mesh        {s['raw_faces']} faces in the file, {s['faces']} after cleaning; {state}")
+    else:
+        lines.append(
+            f"mesh        {s['raw_faces']} faces in the file, reduced to {s['faces']} for grasps and "
+            f"collisions, within {length_text(red['bound'])} ({100 * red['bound_fraction']:.2g}% of the "
+            f"diagonal) of the file's surface; {state}"
+        )
     for r in m.mesh.repairs:
         lines.append(f"            - {r}")
     lines.append(

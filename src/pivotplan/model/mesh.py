@@ -9,6 +9,11 @@ or overlap (unjoined CAD parts) joined into one solid. A mesh that cannot give a
 sound centre of mass or hull is refused with a :class:`~pivotplan.errors.MeshError`;
 one that was repaired or approximated is accepted and every change is recorded
 in :attr:`ObjectMesh.repairs`, so that callers can warn.
+
+A mesh of more than ``face_budget`` faces (a scan) is cleaned with flat arrays instead and
+reduced to that many faces for grasps and collisions, keeping the file's exact hull,
+volume and centre of mass (:mod:`.big_mesh`); one of more than ``max_faces`` is refused
+before it is read.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import trimesh
 
 from .._text import count, length_text
 from ..errors import MeshError, SettingsError, UnitsError
+from .reduce import MeshReduction
 from .solid import MAX_BODIES, inside_hull, join_bodies, mass_properties, orient_outward
 
 __all__ = ["UNIT_SCALE", "MeshSettings", "ObjectMesh", "clean_mesh", "load_mesh"]
@@ -46,6 +52,20 @@ class MeshSettings:
         as a probable unit mix-up (a millimetre file read as metres).
     min_size : float
         Smallest plausible diagonal in metres (a metre file read as millimetres).
+    face_budget : int
+        A mesh of more faces is reduced to at most this many for grasps and collisions
+        (:mod:`.big_mesh`). On 200,000 faces grasp sampling and the collision table take
+        about two seconds, the decimation error of a 5-million-face scan is about 0.1% of
+        its diagonal (its noise), and the built-in objects (at most about 20,000 faces)
+        are never reduced.
+    max_faces : int
+        A mesh of more faces is refused before it is read, so that memory stays under
+        2 GB: reducing takes about 125 bytes a face at the peak (1.1 GB for 5.2 million
+        faces, 1.6 GB for 10.5 million) and about 5 s a million faces.
+    max_hull_vertices : int
+        A mesh to reduce whose exact convex hull has more vertices is refused: placements
+        on a round hull of 20,000 vertices take about 20 s, and grow as its square (a scan's
+        noise leaves few vertices on its hull: 9,300 of 2.6 million for the test scan).
     """
 
     units: str = "m"
@@ -53,10 +73,21 @@ class MeshSettings:
     com_obj: tuple[float, float, float] | None = None
     max_size: float = 5.0
     min_size: float = 0.002
+    face_budget: int = 200_000
+    max_faces: int = 12_000_000
+    max_hull_vertices: int = 20_000
 
     def __post_init__(self):
         if self.units not in UNIT_SCALE:
             raise SettingsError(f"units must be one of {sorted(UNIT_SCALE)}, got {self.units!r}")
+        for name, least in (("face_budget", 1000), ("max_faces", 1000), ("max_hull_vertices", 100)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < least:
+                raise SettingsError(f"{name} must be an integer of at least {least}, got {value!r}")
+        if self.max_faces < self.face_budget:
+            raise SettingsError(
+                f"max_faces ({self.max_faces}) must be at least face_budget ({self.face_budget})"
+            )
         if self.com_obj is not None:
             c = np.asarray(self.com_obj, dtype=float)
             if c.shape != (3,) or not np.all(np.isfinite(c)):
@@ -91,6 +122,11 @@ class ObjectMesh:
         (each edge shared by exactly two faces), whatever its orientation.
     repairs : tuple of str
         Every change made to the mesh or approximation used, in plain words.
+    reduction : MeshReduction or None
+        For a mesh of more than ``face_budget`` faces: ``vertices`` and ``faces`` are then
+        a reduction of the file's mesh for grasps and collisions, within the measured
+        error this says; volume, centre of mass and :attr:`hull_points` are the file's.
+        None for every other mesh.
     """
 
     vertices: np.ndarray
@@ -102,6 +138,7 @@ class ObjectMesh:
     raw_faces: int
     raw_watertight: bool
     repairs: tuple[str, ...] = field(default=())
+    reduction: MeshReduction | None = None
 
     def __repr__(self) -> str:
         closed = "watertight" if self.watertight else "not watertight"
@@ -111,24 +148,52 @@ class ObjectMesh:
         )
 
     @property
+    def hull_points(self) -> np.ndarray:
+        """Points whose convex hull is the object's, ``(k, 3)``: the vertices, or for a
+        reduced mesh the file's exact hull vertices."""
+        return self.vertices if self.reduction is None else self.reduction.hull_vertices
+
+    @property
     def diagonal(self) -> float:
-        """Bounding-box diagonal, metres."""
-        return float(np.linalg.norm(np.ptp(self.vertices, axis=0)))
+        """Bounding-box diagonal, metres (of the file's mesh, also when reduced)."""
+        return float(np.linalg.norm(np.ptp(self.hull_points, axis=0)))
 
     def trimesh(self) -> trimesh.Trimesh:
         """A :class:`trimesh.Trimesh` view of the cleaned mesh (no processing)."""
         return trimesh.Trimesh(self.vertices, self.faces, process=False)
 
 
-def load_mesh(path, settings: MeshSettings | None = None) -> ObjectMesh:
-    """Read a mesh file and clean it (see :func:`clean_mesh`).
+def load_mesh(path, settings: MeshSettings | None = None, *, progress=None) -> ObjectMesh:
+    """Read a mesh file and clean it (see :func:`clean_mesh`); a mesh of more than
+    ``settings.face_budget`` faces is also reduced (:func:`~.big_mesh.clean_big_mesh`).
+
+    Parameters
+    ----------
+    path : path
+    settings : MeshSettings, optional
+    progress : callable, optional
+        ``progress(stage, done, total)``, for the long steps of big meshes.
 
     Raises
     ------
     MeshError
-        If the file cannot be read as a triangle mesh or the mesh is unsound.
+        If the file cannot be read as a triangle mesh, the mesh is unsound, or it has
+        more than ``settings.max_faces`` faces (said before the file is read, where its
+        header or a count of its lines tells).
     """
+    from .mesh_file import count_faces, is_binary_stl, read_binary_stl
+
     settings = settings or MeshSettings()
+    n_faces = count_faces(path)
+    if n_faces is not None:
+        _check_face_count(path, n_faces, settings)
+    if n_faces is not None and n_faces > settings.face_budget and is_binary_stl(path):
+        from .big_mesh import clean_big_mesh
+
+        if progress:
+            progress("reading mesh", 0, 1)
+        vertices, faces, corners = read_binary_stl(path)
+        return clean_big_mesh(vertices, faces, settings, merged=corners - len(vertices), progress=progress)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -140,7 +205,17 @@ def load_mesh(path, settings: MeshSettings | None = None) -> ObjectMesh:
         ) from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise MeshError(f"{path} contains no triangles; give a mesh of the object's surface")
-    return clean_mesh(np.asarray(loaded.vertices), np.asarray(loaded.faces), settings)
+    _check_face_count(path, len(loaded.faces), settings)
+    return clean_mesh(np.asarray(loaded.vertices), np.asarray(loaded.faces), settings, progress=progress)
+
+
+def _check_face_count(path, n_faces: int, settings: MeshSettings) -> None:
+    if n_faces > settings.max_faces:
+        raise MeshError(
+            f"{path} has {n_faces:,} faces, more than the {settings.max_faces:,} that pivotplan reduces "
+            f"in bounded memory (meshes of over {settings.face_budget:,} faces are reduced to that "
+            "many); decimate it first, e.g. to 1,000,000 faces"
+        )
 
 
 def _mesh_to_object(vertices: np.ndarray, settings: MeshSettings) -> np.ndarray:
@@ -174,8 +249,11 @@ def _check_size(vertices: np.ndarray, settings: MeshSettings) -> None:
         )
 
 
-def clean_mesh(vertices: np.ndarray, faces: np.ndarray, settings: MeshSettings) -> ObjectMesh:
-    """Clean a raw triangle mesh and compute its mass properties.
+def clean_mesh(
+    vertices: np.ndarray, faces: np.ndarray, settings: MeshSettings, *, progress=None
+) -> ObjectMesh:
+    """Clean a raw triangle mesh and compute its mass properties (a mesh of more than
+    ``settings.face_budget`` faces is also reduced: :func:`~.big_mesh.clean_big_mesh`).
 
     Parameters
     ----------
@@ -184,6 +262,8 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, settings: MeshSettings) 
     faces : (m, 3) int
         Triangles indexing ``vertices``.
     settings : MeshSettings
+    progress : callable, optional
+        ``progress(stage, done, total)``, for the long steps of big meshes.
 
     Returns
     -------
@@ -195,6 +275,10 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, settings: MeshSettings) 
         Empty, non-finite, flat or zero-volume meshes, a centre of mass outside the
         hull, and triangle soups that cannot be closed.
     """
+    if len(faces) > settings.face_budget:
+        from .big_mesh import clean_big_mesh
+
+        return clean_big_mesh(vertices, faces, settings, progress=progress)
     vertices, faces = _checked_arrays(vertices, faces)
     raw_faces = len(faces)
     vertices, faces = _drop_unused_vertices(vertices, faces)

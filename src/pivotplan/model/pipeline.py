@@ -4,8 +4,10 @@
 
 1. convex hull P and simplified hull P^ with an exact Hausdorff distance,
 2. stable placements,
-3. antipodal grasps on the original mesh,
-4. collision-free gripper angles per grasp (FCL),
+3. antipodal grasps on the original mesh (on its reduction, for a mesh of millions of
+   faces: :mod:`.reduce`),
+4. collision-free gripper angles per grasp (FCL; against a reduction, with every box grown
+   by its error bound),
 5. feasible grasps per placement and the regrasp graph's connectivity, for any tilt limit.
 
 It does no file or cache I/O; :func:`pivotplan.model.prepare.prepare` adds those.
@@ -28,6 +30,7 @@ from .collision import ObjectCollider, collision_free_angles
 from .grasps import GraspSet, GraspSettings, sample_antipodal_candidates, trim_grasps
 from .gripper import Gripper
 from .hull import HullModel, build_hulls
+from .margin_collider import object_collider
 from .mesh import MeshSettings, ObjectMesh
 from .placements import Placement, compute_placements
 from .regrasp import RegraspGraph, build_regrasp_graph
@@ -50,6 +53,10 @@ MODEL_VERSION = 7
 
 #: ``progress(stage, done, total)`` is called as the pipeline advances.
 Progress = Callable[[str, int, int], None]
+
+#: Mesh settings added after models were first cached (left out of the cache key at their
+#: defaults: see :meth:`ModelSettings.to_dict`).
+_ADDED_MESH_SETTINGS = ("face_budget", "max_faces", "max_hull_vertices")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -117,9 +124,18 @@ class ModelSettings:
         return Gripper.unit() if self.mesh.normalize else Gripper.default()
 
     def to_dict(self) -> dict:
-        """Plain JSON-ready dict, with the gripper resolved."""
+        """Plain JSON-ready dict, with the gripper resolved.
+
+        The limits of big meshes (``face_budget``, ``max_faces``, ``max_hull_vertices``)
+        appear only when they differ from their defaults, so that settings that do not
+        change them have the dict (and the model cache key) they had before the limits
+        existed; bump :data:`MODEL_VERSION` if a default changes.
+        """
         d = dataclasses.asdict(self)
         d["gripper"] = self.resolved_gripper().to_dict()
+        for f in dataclasses.fields(MeshSettings):
+            if f.name in _ADDED_MESH_SETTINGS and d["mesh"][f.name] == f.default:
+                del d["mesh"][f.name]
         return d
 
 
@@ -199,6 +215,7 @@ class ObjectModel:
             "watertight": bool(self.mesh.watertight),
             "raw_watertight": bool(self.mesh.raw_watertight),
             "repairs": list(self.mesh.repairs),
+            "reduction": _reduction_summary(self.mesh),
             "volume": self.mesh.volume,
             "com": self.mesh.com.tolist(),
             "diagonal": self.mesh.diagonal,
@@ -218,6 +235,23 @@ class ObjectModel:
             "build_seconds": round(self.build_seconds, 3),
             "timings": {k: round(v, 3) for k, v in self.timings.items()},
         }
+
+
+def _reduction_summary(mesh: ObjectMesh) -> dict | None:
+    """How the reduced mesh differs from the file's (None when the mesh is the file's)."""
+    r = mesh.reduction
+    if r is None:
+        return None
+    return {
+        "faces_in": r.faces_in,
+        "faces": len(mesh.faces),
+        "bound": r.bound,
+        "bound_fraction": r.bound / mesh.diagonal,
+        "vertex_distance": r.vertex_distance,
+        "back_distance": r.back_distance,
+        "back_fraction": r.back_distance / mesh.diagonal,
+        "samples": r.samples,
+    }
 
 
 def _stable_placements(mesh: ObjectMesh, hull: HullModel, settings: ModelSettings) -> tuple[Placement, ...]:
@@ -357,13 +391,15 @@ def build_model(
     bound = (
         settings.hausdorff if settings.hausdorff is not None else settings.hausdorff_fraction * mesh.diagonal
     )
-    hull = timed("hulls", build_hulls, mesh.vertices, bound)
+    # The file's exact hull, also for a reduced mesh.
+    hull = timed("hulls", build_hulls, mesh.hull_points, bound)
     placements = timed("placements", _stable_placements, mesh, hull, settings)
     candidates, order = timed("grasps", _antipodal_grasps, mesh, gripper, settings, rng)
     t = time.perf_counter()
     if progress:
         progress("gripper angles", 0, 1)
-    collider = ObjectCollider(mesh.vertices, mesh.faces, _hull_planes(hull))
+    # A reduced mesh's boxes are grown by its error bound, so that they clear the file's mesh.
+    collider = object_collider(mesh, _hull_planes(hull))
     grasps, free = _select_grasps(mesh, candidates, order, collider, gripper, settings, progress)
     timings["gripper angles"] = time.perf_counter() - t
     if len(grasps) == 0:

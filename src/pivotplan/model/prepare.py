@@ -57,15 +57,18 @@ def make_settings(
     com: tuple[float, float, float] | None = None,
     gripper: Gripper | None = None,
     grasps: GraspSettings | None = None,
+    face_budget: int | None = None,
 ) -> ModelSettings:
     """Settings from the options that ``prepare`` and the CLI share."""
     if seed is None or int(seed) != seed or seed < 0:
         raise SettingsError(f"seed must be a non-negative integer, got {seed!r}")
+    limits = {} if face_budget is None else {"face_budget": face_budget}
     mesh = MeshSettings(
         units=units or default_units or "m",
         normalize=normalize,
         # MeshSettings checks that there are 3 (the CLI and callers may pass any length).
         com_obj=cast("tuple[float, float, float]", tuple(float(c) for c in com)) if com is not None else None,
+        **limits,
     )
     return ModelSettings(
         mesh=mesh,
@@ -90,6 +93,7 @@ def prepare_with_report(
     grasps: GraspSettings | None = None,
     cache: str | os.PathLike | bool | None = None,
     progress: Progress | None = None,
+    face_budget: int | None = None,
 ) -> PrepareReport:
     """Like :func:`prepare`, and say whether the cache was used."""
     source = resolve_object(obj)
@@ -103,6 +107,7 @@ def prepare_with_report(
         com=com,
         gripper=gripper,
         grasps=grasps,
+        face_budget=face_budget,
     )
     key = cache_key(source.sha256, settings)
     # `cache in (None, True)` compares with ==, which mypy does not narrow on.
@@ -130,7 +135,7 @@ def prepare_with_report(
                 ModelWarning,
                 stacklevel=2,
             )
-    mesh = load_mesh(source.path, settings.mesh)
+    mesh = load_mesh(source.path, settings.mesh, progress=progress)
     notes = [r for r in mesh.repairs if not r.startswith("merged")]  # STL's split vertices: routine
     if notes:
         warnings.warn(f"{source.spec}: {'; '.join(notes)}", ModelWarning, stacklevel=2)
@@ -167,6 +172,7 @@ def prepare(
     grasps: GraspSettings | None = None,
     cache: str | os.PathLike | bool | None = None,
     progress: Progress | None = None,
+    face_budget: int | None = None,
 ) -> ObjectModel:
     """Build (or load from the cache) the object model of a mesh.
 
@@ -193,6 +199,11 @@ def prepare(
         Cache folder; None for the default, False to neither read nor write.
     progress : callable, optional
         ``progress(stage, done, total)``.
+    face_budget : int, optional
+        A mesh of more faces (a scan) is reduced to at most this many for grasps and
+        collisions, with a measured error bound that collision checks keep as a margin;
+        its convex hull, volume and centre of mass stay the file's (default 200,000:
+        :class:`~pivotplan.model.mesh.MeshSettings`).
 
     Returns
     -------
@@ -210,4 +221,5 @@ def prepare(
         grasps=grasps,
         cache=cache,
         progress=progress,
+        face_budget=face_budget,
     ).model

@@ -76,7 +76,13 @@ def from_flat(cls, meta, arrays: dict[str, np.ndarray]):
             return None
         if dataclasses.is_dataclass(tp):
             hints = typing.get_type_hints(tp)
-            kwargs = {f.name: build(hints[f.name], value[f.name]) for f in dataclasses.fields(tp)}
+            # A field added since the data were written takes its default (which must be
+            # what the writer's version meant, e.g. None for "not there").
+            kwargs = {
+                f.name: build(hints[f.name], value[f.name])
+                for f in dataclasses.fields(tp)
+                if f.name in value or f.default is dataclasses.MISSING
+            }
             return tp(**kwargs)
         origin = typing.get_origin(tp)
         if origin is tuple:
