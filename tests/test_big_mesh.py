@@ -131,6 +131,33 @@ def test_collision_free_angles_are_free_against_the_original_mesh(scan_file, mod
     assert model.collision_free.sum() >= 0.8 * on_original.sum()
 
 
+def test_a_problems_own_grasp_on_a_reduced_model_is_free_against_the_original(scan_file, model):
+    """A grasp that is not in the model (a problem's own contacts) gets its angle table as
+    the model's did: from the reduced mesh with the boxes grown by the bound."""
+    from pivotplan.planning.context import PlanningContext
+
+    ctx = PlanningContext(model)
+    g = model.grasps
+    shift = 1e-3 * model.mesh.diagonal * np.array([0.3, -0.2, 0.1])  # off every model grasp
+    gf = ctx.match_grasp(g.p1[0] + shift, g.p2[0] + shift)
+    assert gf.index is None and isinstance(ctx._collider, MarginCollider)
+    original = _original(scan_file)
+    exact = ObjectCollider(original.vertices, original.faces)
+    from pivotplan.model.grasps import GraspSet
+
+    axis = gf.x_obj
+    one = GraspSet(
+        p1=gf.p1[None],
+        p2=gf.p2[None],
+        normal1=-axis[None],
+        normal2=axis[None],
+        reference=gf.reference[None],
+        cone_angle=np.zeros(1),
+    )
+    on_original = collision_free_angles(exact, one, model.gripper, n_angles=model.settings.n_angles)[0]
+    assert not (gf.free & ~on_original).any()
+
+
 def test_the_model_keeps_the_files_identity_for_plans(scan_file, model):
     from pivotplan.objects.catalogue import resolve_object
 

@@ -149,3 +149,20 @@ def test_every_form_of_the_waypoints_gives_one_report(primitive_plans):
 def test_the_checker_loads_no_compiler():
     code = "import sys, pivotplan.judges.check; assert 'numba' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_depths_in_blocks_are_the_depths_at_once(monkeypatch):
+    # The hull-depth search runs in blocks of sphere-facet pairs to bound its memory on
+    # meshes of millions of vertices: the blocks must not change a depth.
+    from scipy.spatial import ConvexHull
+
+    from pivotplan.judges.check import contacts
+
+    rng = np.random.default_rng(4)
+    V = rng.normal(size=(3000, 3)) * [0.05, 0.03, 0.02]
+    hull = ConvexHull(V)
+    whole = contacts._depths(V, hull.equations, hull.simplices, 0.01, 1e-9)
+    monkeypatch.setattr(contacts, "_BLOCK", 7)  # a few spheres per block
+    blocks = contacts._depths(V, hull.equations, hull.simplices, 0.01, 1e-9)
+    assert np.isfinite(whole).sum() > 100
+    np.testing.assert_array_equal(blocks, whole)

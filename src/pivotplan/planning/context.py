@@ -155,8 +155,9 @@ class PlanningContext:
 
     def _new_grasp(self, p1: np.ndarray, p2: np.ndarray) -> GraspFrame:
         from ..geometry.distance import point_triangle_distance
-        from ..model.collision import ObjectCollider, collision_free_angles
+        from ..model.collision import collision_free_angles
         from ..model.grasps import _reference_vectors
+        from ..model.margin_collider import object_collider
 
         tri = self.model.mesh.vertices[self.model.mesh.faces]
         off = point_triangle_distance(np.vstack([p1, p2]), tri).min(axis=1)
@@ -165,8 +166,8 @@ class PlanningContext:
                 f"a grasp contact is {off.max():.3g} m from the object's surface; contacts "
                 "p1 and p2 must lie on the object (object frame, metres)"
             )
-        if self._collider is None:
-            self._collider = ObjectCollider(self.model.mesh.vertices, self.model.mesh.faces)
+        if self._collider is None:  # a reduced mesh's boxes grown by its bound, as in the model
+            self._collider = object_collider(self.model.mesh)
         axis = (p2 - p1) / np.linalg.norm(p2 - p1)
         ref = _reference_vectors(axis[None])[0]
         one = GraspSet(

@@ -30,6 +30,8 @@ __all__ = ["DEPTH_CAP", "ContactCandidates", "TableContacts", "table_contacts"]
 DEPTH_CAP = 1e-3
 #: Vertices per bounding sphere when finding depths.
 _LEAF = 16
+#: Sphere-facet pairs measured at once by :func:`_depths` (bounded memory: ~50 MB).
+_BLOCK = 1_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,15 +156,22 @@ def _depths(V: np.ndarray, planes: np.ndarray, facets: np.ndarray, cap: float, s
     pts = V[members].reshape(n_leaf, _LEAF, 3)
     center, radius = _spheres(pts)
     facet_center, facet_radius = _spheres(V[facets])
-    apart = np.sqrt(((center[:, None, :] - facet_center[None]) ** 2).sum(axis=2))  # (l, f)
-    leaf, facet = np.nonzero(apart <= radius[:, None] + facet_radius + cap + slack)  # leaf ascending
     depth = np.full(len(V), np.inf)
-    if not len(leaf):
-        return depth
-    dist = -(np.einsum("pvj,pj->pv", pts[leaf], planes[facet, :3]) + planes[facet, 3:4])  # (p, LEAF)
-    first = np.flatnonzero(run_starts(leaf))
-    nearest = np.minimum.reduceat(dist, first, axis=0)  # (leaves measured, LEAF)
-    depth[members.reshape(n_leaf, _LEAF)[leaf[first]]] = nearest  # a pad writes its point's own value
+    slots = members.reshape(n_leaf, _LEAF)
+    # Spheres against facets in blocks of about _BLOCK pairs, so that memory stays bounded
+    # for a mesh of millions of vertices and a hull of thousands of facets.
+    step = max(1, _BLOCK // max(len(facets), 1))
+    for lo in range(0, n_leaf, step):
+        hi = min(n_leaf, lo + step)
+        apart = np.sqrt(((center[lo:hi, None, :] - facet_center[None]) ** 2).sum(axis=2))  # (b, f)
+        leaf, facet = np.nonzero(apart <= radius[lo:hi, None] + facet_radius + cap + slack)  # leaf ascending
+        if not len(leaf):
+            continue
+        leaf += lo
+        dist = -(np.einsum("pvj,pj->pv", pts[leaf], planes[facet, :3]) + planes[facet, 3:4])  # (p, LEAF)
+        first = np.flatnonzero(run_starts(leaf))
+        nearest = np.minimum.reduceat(dist, first, axis=0)  # (leaves measured, LEAF)
+        depth[slots[leaf[first]]] = nearest  # a pad writes its point's own value
     depth[depth > cap] = np.inf
     return depth
 
