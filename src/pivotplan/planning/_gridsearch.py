@@ -581,40 +581,13 @@ def _push(pending, n, j, r, total, value):
 
 
 @njit(cache=True)
-def _settle(
-    pending,
-    n_pending,
-    best,
-    goal_set,
-    R_col,
-    R_f,
-    F_f,
-    F,
-    x_obj,
-    ref,
-    side,
-    hull,
-    adj_ptr,
-    adj_idx,
-    center,
-    corners,
-    rows_t,
-    heights,
-    known,
-    a_t,
-    b_t,
-    cos_tilt,
-    clearance,
-    z_min,
-    z_max,
-    hausdorff,
-    step,
-    row0,
-):
+def _settle(pending, n_pending, best, goal_set, R_col, R_f, F_f, known, step, row0, roll_args, release_args):
     """Check the goal cells set aside (``pending[:n_pending]``: column, row, total cost,
     angle) cheapest first, in the order they were met among equal costs, until one checks
     out: it is the best of them, as it would have been had each been checked when met.
-    Those after it cost as much or more, so all are settled.
+    Those after it cost as much or more, so all are settled. ``roll_args`` and
+    ``release_args`` are the trailing arguments of :func:`rolling_feasible` and
+    :func:`_release_code` (``known`` is among the latter).
 
     Returns (best, j, r, goal_psi, R_goal): j = -1 when none beat ``best``.
     """
@@ -631,22 +604,7 @@ def _settle(
         j = int(pending[q, 0])
         r = int(pending[q, 1])
         if not goal_set:
-            code, _ = rolling_feasible(
-                R_col[j],
-                R_f,
-                F_f,
-                hull,
-                adj_ptr,
-                adj_idx,
-                hausdorff,
-                corners,
-                center,
-                cos_tilt,
-                clearance,
-                z_min,
-                z_max,
-                step,
-            )
+            code, _ = rolling_feasible(R_col[j], R_f, F_f, *roll_args)
             if code == 0:
                 return total, j, r, pending[q, 3], R_f
             continue
@@ -657,32 +615,7 @@ def _settle(
             n_t = max(1, int(math.ceil(angle_t / step - 1e-9)))
             known[0] = 0
             known[1] = 0
-        code = _release_code(
-            R_col[j],
-            axis_t,
-            angle_t,
-            n_t,
-            pending[q, 3],
-            x_obj,
-            ref,
-            side,
-            F,
-            hull,
-            adj_ptr,
-            adj_idx,
-            center,
-            rows_t,
-            heights,
-            known,
-            a_t,
-            b_t,
-            corners,
-            cos_tilt,
-            clearance,
-            z_min,
-            z_max,
-            hausdorff,
-        )
+        code = _release_code(R_col[j], axis_t, angle_t, n_t, pending[q, 3], *release_args)
         if code == 0:
             return total, j, r, float(r - row0), R_t
     return best, -1, -1, 0.0, R_f
@@ -890,33 +823,30 @@ def grid_search(cells, geom, lim, start):
     n_pending = 0
     settle_at = J1
     gap = 1
-    settle_args = (
-        goal_set,
-        R_col,
-        R_f,
-        F_f,
-        F,
+    # The trailing arguments of the stage-2 checks.
+    roll_args = (hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, step)
+    release_args = (
         x_obj,
         ref,
         side,
+        F,
         hull,
         adj_ptr,
         adj_idx,
         center,
-        corners,
         rows_t,
         heights,
         known,
         a_t,
         b_t,
+        corners,
         cos_tilt,
         clearance,
         z_min,
         z_max,
         hausdorff,
-        step,
-        row0,
     )
+    settle_args = (goal_set, R_col, R_f, F_f, known, step, row0, roll_args, release_args)
     R_t = np.eye(3)
     axis_t = np.zeros(3)
     angle_t = 0.0
@@ -1018,22 +948,7 @@ def grid_search(cells, geom, lim, start):
             if j_goal >= 0:  # a path is known: better ones are checked at the end
                 pending, n_pending = _push(pending, n_pending, j, r, total0 + roll0, g)
                 continue
-            code, angle = rolling_feasible(
-                R_col[j],
-                R_f,
-                F_f,
-                hull,
-                adj_ptr,
-                adj_idx,
-                hausdorff,
-                corners,
-                center,
-                cos_tilt,
-                clearance,
-                z_min,
-                z_max,
-                step,
-            )
+            code, angle = rolling_feasible(R_col[j], R_f, F_f, *roll_args)
             if code != 0:
                 code2 = code
                 continue
@@ -1084,32 +999,7 @@ def grid_search(cells, geom, lim, start):
                 continue
             reached += 1
             theta = theta0 + (r - row0) - d * j
-            code = _release_code(
-                Rj,
-                axis_t,
-                angle_t,
-                n_t,
-                theta,
-                x_obj,
-                ref,
-                side,
-                F,
-                hull,
-                adj_ptr,
-                adj_idx,
-                center,
-                rows_t,
-                heights,
-                known,
-                a_t,
-                b_t,
-                corners,
-                cos_tilt,
-                clearance,
-                z_min,
-                z_max,
-                hausdorff,
-            )
+            code = _release_code(Rj, axis_t, angle_t, n_t, theta, *release_args)
             angle = angle_t
             if code != 0:
                 code2 = code
