@@ -37,6 +37,7 @@ from .mesh import (
     _nonmanifold_edge_count,
     _open_edge_count,
     _repaired_surface,
+    solid_checks,
 )
 from .mesh_file import unique_rows
 from .reduce import measure_reduction, reduce_surface
@@ -238,19 +239,11 @@ def _cleaned_reduction(vertices: np.ndarray, faces: np.ndarray, sound: bool, rep
 
 
 def _checked_solid(volume: float, com: np.ndarray, hull, settings: MeshSettings, repairs: list[str]):
-    """The checks of the ordinary cleaning, against the file's exact hull."""
-    if not (volume > 1e-6 * hull.volume):
-        raise MeshError(
-            f"the mesh encloses no volume ({volume:.3g} m^3 against a hull of "
-            f"{hull.volume:.3g} m^3); a closed surface of a solid object is needed"
-        )
-    if settings.com_obj is not None:
-        com = np.asarray(settings.com_obj, dtype=float)
-        repairs.append("centre of mass given by the user")
+    """The checks of the ordinary cleaning (:func:`~.mesh.solid_checks`), against the
+    file's exact hull."""
     scale = float(np.linalg.norm(np.ptp(hull.vertices, axis=0)))
-    if not np.all(hull.equations[:, :3] @ com + hull.equations[:, 3] <= 1e-9 * scale):
-        raise MeshError(
-            f"the centre of mass {np.round(com, 6).tolist()} lies outside the object's convex "
-            "hull, which no rigid object allows; check --com or the mesh"
-        )
-    return volume, com
+
+    def inside(c: np.ndarray) -> bool:
+        return bool(np.all(hull.equations[:, :3] @ c + hull.equations[:, 3] <= 1e-9 * scale))
+
+    return solid_checks(volume, com, hull.volume, settings, repairs, inside)

@@ -380,6 +380,15 @@ def _measured_solid(mesh, watertight: bool, hull_volume: float, settings: MeshSe
             f"of mass differs by up to {spread * 1000:.2g} mm between ray directions); pass "
             "--com if you know the centre of mass"
         )
+    return solid_checks(volume, com, hull_volume, settings, repairs, lambda c: inside_hull(c, mesh.vertices))
+
+
+def solid_checks(
+    volume: float, com: np.ndarray, hull_volume: float, settings: MeshSettings, repairs: list[str], inside
+):
+    """The solid's volume and centre of mass ``(3,)`` once checked (or a MeshError): some
+    volume, the user's centre of mass if given (said in ``repairs``), and a centre of mass
+    for which ``inside(com)`` (within the convex hull) holds."""
     if not (volume > 1e-6 * hull_volume):
         raise MeshError(
             f"the mesh encloses no volume ({volume:.3g} m^3 against a hull of "
@@ -388,7 +397,7 @@ def _measured_solid(mesh, watertight: bool, hull_volume: float, settings: MeshSe
     if settings.com_obj is not None:
         com = np.asarray(settings.com_obj, dtype=float)
         repairs.append("centre of mass given by the user")
-    if not inside_hull(com, mesh.vertices):
+    if not inside(com):
         raise MeshError(
             f"the centre of mass {np.round(com, 6).tolist()} lies outside the object's convex "
             "hull, which no rigid object allows; check --com or the mesh"
