@@ -292,3 +292,13 @@ def test_one_angle_free_lookup_is_the_array_lookup():
         ]
     )
     assert [bool(g.free_at(a)) for a in angles] == g.free_at(angles).tolist()
+
+
+def test_the_rotation_angle_alone_is_relative_axis_angles_bit_for_bit():
+    from pivotplan.geometry.rotations import matrix_from_quaternion
+    from pivotplan.planning._gridsearch import _rotation_angle, relative_axis_angle
+
+    R = matrix_from_quaternion(np.random.default_rng(1).normal(size=(4000, 4)))
+    R[1] = R[0]  # no turn at all
+    for a, b in zip(R[::2], R[1::2], strict=True):
+        assert _rotation_angle(a, b) == relative_axis_angle(a, b)[1]

@@ -257,6 +257,17 @@ def _relax(c, feasible):
 
 
 @njit(cache=True)
+def _rotation_angle(R_a, R_b):
+    """The angle of :func:`relative_axis_angle` alone, the same arithmetic without its
+    arrays (the trace of ``R_b @ R_a.T``)."""
+    tr = 0.0
+    for i in range(3):
+        d = R_b[i, 0] * R_a[i, 0] + R_b[i, 1] * R_a[i, 1] + R_b[i, 2] * R_a[i, 2]
+        tr = d if i == 0 else tr + d
+    return math.acos(min(1.0, max(-1.0, (tr - 1.0) / 2.0)))
+
+
+@njit(cache=True)
 def yaw_towards(R_v, R_ref):
     """``Rz(y) @ R_v`` for the yaw y that brings it closest to R_ref."""
     M = np.empty((3, 3))
@@ -924,7 +935,7 @@ def grid_search(cells, geom, lim, start):
         if cmin >= best:
             break
         if not goal_set:
-            _, angle0 = relative_axis_angle(R_col[j], R_f)
+            angle0 = _rotation_angle(R_col[j], R_f)
             roll0 = angle0 * 180.0 / math.pi
             if cmin + roll0 >= best:
                 continue
