@@ -183,7 +183,16 @@ def test_compiled_slide_tests_agree_with_the_mechanics_formulas(rng, robust):
         assert np.allclose(axis, first, atol=1e-9)
     # The corner each motion turns about: of the vertices lowest at k (within the tie),
     # the one lowest at k + 1.
-    contact, z_off = pivot_vertices(R, h.vertices, 1e-9)
+    none = np.zeros(0, dtype=np.int64)
+    contact, z_off = pivot_vertices(R, h.vertices, 1e-9, none, none)
+    # Along the hull's edges (descent, then the band) the same corners and heights.
+    from pivotplan.planning.context import _adjacency
+
+    adj = _adjacency(len(h.vertices), hull_edges(h.faces).astype(np.int64))
+    assert len(adj[0]) == len(h.vertices) + 1
+    by_edges = pivot_vertices(R, h.vertices, 1e-9, *adj)
+    np.testing.assert_array_equal(by_edges[0], contact)
+    np.testing.assert_array_equal(by_edges[1], z_off)
     z = R[:, 2, :] @ h.vertices.T
     np.testing.assert_allclose(z_off, z.min(axis=1))
     np.testing.assert_array_equal(contact[-1], h.vertices[np.argmin(z[-1])])

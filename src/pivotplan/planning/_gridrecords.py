@@ -153,7 +153,8 @@ def _compile() -> None:
     del path
     grid_rows(v3, eye, np.zeros((1, 3)), 0.5)
     roll_rotations(eye, eye, 0.1)
-    pivot_vertices(np.stack([eye, eye]), np.zeros((1, 3)), 0.0)
+    none = np.zeros(0, dtype=np.int64)
+    pivot_vertices(np.stack([eye, eye]), np.zeros((1, 3)), 0.0, none, none)
     quaternions_from_matrices(np.stack([eye, eye]))
     slide_tests(
         np.stack([eye, eye]),

@@ -91,40 +91,86 @@ def integrate_positions(
 
 
 @njit(cache=True)
-def pivot_vertices(R, hull, tie):
+def pivot_vertices(R, hull, tie, adj_ptr, adj_idx):
     """The hull vertex each motion turns about, and each state's lowest height
-    (``cartesian._pivot_vertices``, compiled): ``(n, 3)`` and ``(n,)``."""
+    (``cartesian``'s rule, compiled): ``(n, 3)`` and ``(n,)``.
+
+    State k's lowest height is the least world z of the hull's vertices; the motion from
+    k to k + 1 turns about the vertex, of those within ``tie`` of that lowest, that is
+    lowest at k + 1 (the first by index among equals; the last state: its lowest vertex).
+    With the hull's adjacency (CSR ``adj_ptr``, ``adj_idx``) only the bottom of the hull
+    is visited: the lowest vertex by descent from the last state's, then the band by a
+    search along the edges (on a convex polytope the vertices below a level are joined by
+    edges below it); without it (empty arrays), every vertex.
+    """
     n = R.shape[0]
     nv = hull.shape[0]
-    z = np.empty((n, nv))
-    z_off = np.empty(n)
-    kmin = np.empty(n, dtype=np.int64)
-    for k in range(n):
-        best = np.inf
-        arg = 0
-        for v in range(nv):
-            zz = R[k, 2, 0] * hull[v, 0] + R[k, 2, 1] * hull[v, 1] + R[k, 2, 2] * hull[v, 2]
-            z[k, v] = zz
-            if zz < best:
-                best = zz
-                arg = v
-        z_off[k] = best
-        kmin[k] = arg
-    for k in range(n - 1):
-        # Of the vertices within tie of the lowest at k, the one lowest at k + 1.
-        band = z_off[k] + tie + 1e-12 * (1.0 + abs(z_off[k]))
-        best = np.inf
-        arg = 0
-        for v in range(nv):
-            if z[k, v] <= band and z[k + 1, v] < best:
-                best = z[k + 1, v]
-                arg = v
-        kmin[k] = arg
     contact = np.empty((n, 3))
+    z_off = np.empty(n)
+    marks = np.zeros(nv, dtype=np.int64)
+    stack = np.empty(nv, dtype=np.int64)
+    u = 0
     for k in range(n):
+        rz = R[k, 2]
+        if adj_ptr.shape[0] == 0:
+            zmin = np.inf
+            for v in range(nv):
+                zmin = min(zmin, rz[0] * hull[v, 0] + rz[1] * hull[v, 1] + rz[2] * hull[v, 2])
+        else:
+            zmin, u = _descend(rz, hull, adj_ptr, adj_idx, u)
+        z_off[k] = zmin
+        # Of the vertices in the band (exactly lowest, for the last state), the least by
+        # (z at the next state, index).
+        band = zmin + tie + 1e-12 * (1.0 + abs(zmin)) if k < n - 1 else zmin
+        nxt = R[k + 1, 2] if k < n - 1 else rz
+        best = np.inf
+        arg = nv
+        if adj_ptr.shape[0] == 0:
+            for v in range(nv):
+                if rz[0] * hull[v, 0] + rz[1] * hull[v, 1] + rz[2] * hull[v, 2] <= band:
+                    zn = nxt[0] * hull[v, 0] + nxt[1] * hull[v, 1] + nxt[2] * hull[v, 2]
+                    if zn < best or (zn == best and v < arg):
+                        best, arg = zn, v
+        else:
+            stamp = k + 1
+            top = 0
+            stack[0] = u
+            marks[u] = stamp
+            while top >= 0:
+                v = stack[top]
+                top -= 1
+                zn = nxt[0] * hull[v, 0] + nxt[1] * hull[v, 1] + nxt[2] * hull[v, 2]
+                if zn < best or (zn == best and v < arg):
+                    best, arg = zn, v
+                for e in range(adj_ptr[v], adj_ptr[v + 1]):
+                    w = adj_idx[e]
+                    if marks[w] != stamp:
+                        marks[w] = stamp
+                        if rz[0] * hull[w, 0] + rz[1] * hull[w, 1] + rz[2] * hull[w, 2] <= band:
+                            top += 1
+                            stack[top] = w
         for c in range(3):
-            contact[k, c] = hull[kmin[k], c]
+            contact[k, c] = hull[arg, c]
     return contact, z_off
+
+
+@njit(cache=True)
+def _descend(rz, P, adj_ptr, adj_idx, u):
+    """The least of ``rz . P[v]`` over a convex polytope's vertices, and the vertex, by
+    descent along the edges from vertex ``u`` (``_gridsearch._lowest``; kept here, as a
+    kernel may only call kernels of its own file: numba's cache checks that file only)."""
+    fu = rz[0] * P[u, 0] + rz[1] * P[u, 1] + rz[2] * P[u, 2]
+    while True:
+        nxt = -1
+        for e in range(adj_ptr[u], adj_ptr[u + 1]):
+            w = adj_idx[e]
+            fw = rz[0] * P[w, 0] + rz[1] * P[w, 1] + rz[2] * P[w, 2]
+            if fw < fu:
+                fu = fw
+                nxt = w
+        if nxt < 0:
+            return fu, u
+        u = nxt
 
 
 @njit(cache=True)

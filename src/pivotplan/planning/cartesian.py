@@ -70,7 +70,7 @@ def place_on_table(
     # Which corner a motion turns about is a question of rounding only (a face on the
     # table): a band far below the checker's 1e-6 D, so that the corner taken is one the
     # checker also sees on the table. The stability tests use the wide ``tie``.
-    contact, z_off = pivot_vertices(R_obj, ctx.hull_vertices, 1e-9 * float(ctx.diagonal))
+    contact, z_off = pivot_vertices(R_obj, ctx.hull_vertices, 1e-9 * float(ctx.diagonal), *ctx.hull_adjacency)
     m = np.ascontiguousarray(gf.center, dtype=float)
     t0 = np.empty(3)
     t0[:2] = start_xy - (R_obj[0] @ m)[:2]

@@ -53,6 +53,9 @@ class PlanningContext:
         s = self.settings
         # Writable contiguous copies: the compiled kernels are typed on them.
         self.hull_vertices = np.array(model.hull.vertices, dtype=float)
+        self.hull_adjacency = _adjacency(
+            len(self.hull_vertices), hull_edges(np.asarray(model.hull.faces)).astype(np.int64)
+        )
         self.simplified_vertices = np.array(model.hull.simplified_vertices, dtype=float)
         self.simplified_edges = hull_edges(np.asarray(model.hull.simplified_faces)).astype(np.int64)
         self.simplified_adjacency = _adjacency(len(self.simplified_vertices), self.simplified_edges)
