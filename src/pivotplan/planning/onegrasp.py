@@ -25,11 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.rotations import cross3, matrix_from_axis_angle
+from ..geometry.rotations import cross3
 
-__all__ = ["GraspFrame", "Limits", "Motion", "OneGraspResult", "held_ok", "rolling_motion", "tilt_of"]
-
-_DEG = np.pi / 180.0
+__all__ = ["GraspFrame", "Limits", "Motion", "OneGraspResult", "held_ok", "tilt_of"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,29 +152,6 @@ class Limits:
 def tilt_of(R_grp: np.ndarray) -> np.ndarray:
     """Tilt (radians) of gripper-to-world rotations ``(n, 3, 3)``: angle of z from -Z."""
     return np.arccos(np.clip(-R_grp[..., 2, 2], -1.0, 1.0))
-
-
-def rolling_motion(R_a: np.ndarray, R_b: np.ndarray, F: np.ndarray, *, step: float = _DEG):
-    """Object rotations from R_a to R_b by SLERP (steps at most ``step``), gripper following.
-
-    Returns
-    -------
-    R_obj : (n, 3, 3)
-    R_grp : (n, 3, 3)
-        ``R_obj @ F`` with F the fixed gripper-to-object rotation.
-    angle : float
-        Rotation angle, radians.
-    """
-    from ._gridsearch import relative_axis_angle
-
-    axis, angle = relative_axis_angle(np.ascontiguousarray(R_a), np.ascontiguousarray(R_b))
-    n = max(1, int(np.ceil(angle / step - 1e-9)))
-    if angle < 1e-12:
-        R = np.stack([R_a, R_b])
-    else:
-        R = matrix_from_axis_angle(axis, np.linspace(0.0, angle, n + 1)) @ R_a
-        R[-1] = R_b
-    return R, R @ F, angle
 
 
 def held_ok(ctx, gf: GraspFrame, R_obj: np.ndarray, R_grp: np.ndarray, lim: Limits):
