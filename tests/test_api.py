@@ -48,7 +48,11 @@ def test_prepare_then_load_from_cache(part, tmp_path):
     assert np.array_equal(a.grasps.p1, b.grasps.p1)
     assert np.array_equal(a.graph.pair_min_tilt, b.graph.pair_min_tilt)
     assert [p.margin for p in a.placements] == [p.margin for p in b.placements]
-    assert a.summary == b.summary
+    # Everything but the build's timings, which the cache does not store (its files are
+    # reproducible: the same key gives the same bytes).
+    untimed = [{k: v for k, v in m.summary.items() if k not in ("timings", "build_seconds")} for m in (a, b)]
+    assert untimed[0] == untimed[1]
+    assert a.timings and b.timings == {} and "loaded from the cache" in repr(b)
     assert not b.collision_free.flags.writeable  # cached arrays are read-only values
 
 

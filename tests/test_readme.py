@@ -24,7 +24,8 @@ def test_the_python_example_runs_and_prints_what_it_says(tmp_path, monkeypatch):
     assert len(printed) == len(said) == 3, (printed, said)
 
     def untimed(text: str) -> str:
-        return re.sub(r"[\d.]+ (s|ms)\)", "T)", text)
+        # A model loaded from the cache has no build time (the cache stores none).
+        return re.sub(r"[\d.]+ (s|ms)\)", "T)", text).replace("loaded from the cache)", "built in T)")
 
     for line, claim in zip(printed, said, strict=True):
         assert untimed(line) == untimed(claim), (line, claim)

@@ -1,7 +1,9 @@
 """An on-disk cache of object models, keyed by the mesh bytes and every setting.
 
 One file per model: a magic line, a JSON header (format, key, the model's
-metadata, and a SHA-256 over header and payload) and an ``.npz`` payload of its arrays. Writes go
+metadata, and a SHA-256 over header and payload) and an ``.npz`` payload of its arrays.
+The bytes depend on the key (mesh, settings, version) and the object's name and path only:
+the build's timings are not stored, so a model built twice gives the same file. Writes go
 to a temporary file in the same folder and are renamed into place, so a reader
 never sees half a file. A file that is truncated, altered, of another format
 version or of another key is reported as invalid and rebuilt, never used.
@@ -115,6 +117,10 @@ def _digest(header: dict, payload: bytes) -> str:
 
 def _encode(model: ObjectModel, key: str) -> bytes:
     meta, arrays = to_flat(model)
+    # A file is a function of its key alone, so that models built anywhere (a cluster's
+    # workers, another run) give the same bytes: the build's timings are measurements of
+    # that run, not part of the model, and stay out (a loaded model has none).
+    meta["timings"] = {}
     buf = io.BytesIO()
     # dict[str, Any]: numpy's stub of savez types **kwds against its allow_pickle: bool too.
     np.savez(buf, **cast(dict[str, Any], {k.replace("/", "__"): v for k, v in arrays.items()}))

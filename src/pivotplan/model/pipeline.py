@@ -163,7 +163,8 @@ class ObjectModel:
         Gripper angles clear of the object, per grasp (angle k is ``2 pi k / a``).
     graph : RegraspGraph
     timings : dict of str to float
-        Seconds spent in each stage when the model was built.
+        Seconds spent in each stage when the model was built; empty for a model loaded
+        from the cache (the cache stores no timings, so that its files are reproducible).
     """
 
     name: str
@@ -196,7 +197,7 @@ class ObjectModel:
         return (
             f"ObjectModel({self.name!r}, {count(len(self.mesh.faces), 'face')}, "
             f"{count(len(self.placements), 'placement')}, {count(len(self.grasps), 'grasp')}, "
-            f"built in {self.build_seconds:.2f} s)"
+            + (f"built in {self.build_seconds:.2f} s)" if self.timings else "loaded from the cache)")
         )
 
     @property
