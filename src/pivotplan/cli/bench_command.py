@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SettingsError
-from .options import EXIT_INPUT, EXIT_OK, planner_settings, planning_options
+from .options import EXIT_INPUT, EXIT_OK, dask_options, open_dask, planner_settings, planning_options
 from .progress import warm_planner
 
 QUICK_OBJECTS = ("dexnet:mug", "dexnet:bar_clamp", "dexnet:part1")
@@ -43,34 +43,95 @@ def _bench_objects(args) -> list[str]:
 
 
 def cmd_bench(args) -> int:
+    import contextlib
+
     from tqdm import tqdm
 
-    from ..model.prepare import prepare_with_report
+    from ..model.cache import default_cache_dir
+    from ..study.journal import JOURNAL_NAME, StudyJournal, study_fingerprint
     from ..study.run import object_label, run_study, summarize
 
     if args.workers is not None and args.workers < 1:
         raise SettingsError(f"--workers {args.workers}: give at least 1 process (default: all cores)")
-    specs = _bench_objects(args)
+    # Absolute paths: the workers (other processes, other machines) read the same files.
+    specs = [s if s.startswith(("dexnet:", "ycb:")) else str(Path(s).resolve()) for s in _bench_objects(args)]
     settings = _study_settings(args)
     labels = [object_label(s) for s in specs]
     if len(set(labels)) != len(labels):
         raise SettingsError("two objects have the same file name; rename one so their rows can be told apart")
+    cache = Path(args.cache).expanduser().resolve() if args.cache else default_cache_dir().resolve()
+    out_dir = Path(args.out_dir)
     t0 = time.perf_counter()
-    # The kernels and the models first, in this process: the workers then load both from
-    # their caches instead of each compiling and building them.
+    cluster = open_dask(args, workers=args.workers) if args.dask else None  # said now if Dask is missing
+    # The kernels first, here: the workers then load them from numba's cache instead of each
+    # compiling them; then the models (on Dask, built on the workers), into the cache they read.
     warm_planner()
-    for spec in tqdm(specs, desc="object models", unit="object", disable=args.no_progress):
-        prepare_with_report(spec, normalize=settings.normalize, units=settings.units)
-    bar = tqdm(total=len(specs) * len(settings.tilts), desc="batches", unit="batch", disable=args.no_progress)
-    workers = args.workers if args.workers is not None else max(1, os.cpu_count() or 1)
-    result = run_study(specs, settings, workers=workers, progress=lambda done, total: bar.update())
-    bar.close()
+    with contextlib.ExitStack() as stack:
+        dask = stack.enter_context(cluster) if cluster is not None else None
+        _prepare_models(args, specs, settings, cache, dask)
+        # Opened once the objects are known good: a mistyped object does not replace a journal.
+        journal = stack.enter_context(
+            StudyJournal(out_dir / JOURNAL_NAME, study_fingerprint(specs, settings), resume=args.resume)
+        )
+        if args.resume:
+            total = len(specs) * len(settings.tilts)
+            print(
+                f"resuming: {len(journal.finished)} of {total} batches are in {journal.path}; "
+                f"running the other {total - len(journal.finished)}",
+                file=sys.stderr,
+            )
+        if dask is not None:
+            print(f"running on {dask.where}", file=sys.stderr)
+        bar = tqdm(
+            total=len(specs) * len(settings.tilts), desc="batches", unit="batch", disable=args.no_progress
+        )
+
+        def progress(done: int, total: int) -> None:
+            bar.n = done
+            bar.refresh()
+
+        workers = dask.workers if dask else args.workers or max(1, os.cpu_count() or 1)
+        result = run_study(
+            specs,
+            settings,
+            workers=workers,
+            executor=dask.executor if dask else None,
+            progress=progress,
+            cache=cache,
+            finished=journal.finished,
+            on_batch=journal.record,
+        )
+        bar.close()
     wall = time.perf_counter() - t0
     summaries = summarize(result.rows)
-    out_dir = Path(args.out_dir)
     plots = _write_reports(args, settings, labels, result, summaries, out_dir, wall)
     _print_table(result, summaries, settings.tilts, wall, out_dir, plots)
     return _exit_status(result, summaries, out_dir)
+
+
+def _prepare_models(args, specs: list[str], settings, cache: Path, dask) -> None:
+    """Every object's model into the cache (on the cluster with ``--dask``); a refused one
+    stops the study (SettingsError) before any batch runs."""
+    from tqdm import tqdm
+
+    from ..model.batch import prepare_many
+
+    bar = tqdm(total=len(specs), desc="object models", unit="object", disable=args.no_progress)
+    prepared = prepare_many(
+        specs,
+        executor=dask.executor if dask else None,
+        on_result=lambda p, done, total: bar.update(),
+        normalize=settings.normalize,
+        units=settings.units,
+        cache=cache,
+    )
+    bar.close()
+    for p in prepared:
+        for w in p.warnings:
+            print(f"warning: {w}", file=sys.stderr)
+    bad = [p for p in prepared if not p.ok]
+    if bad:
+        raise SettingsError(f"{bad[0].spec}: {bad[0].reason}")
 
 
 def _study_settings(args):
@@ -214,7 +275,12 @@ def add_bench(sub) -> None:
     p.add_argument("objects", nargs="*", help="objects or folders of meshes (default: the Dex-Net objects)")
     p.add_argument("--n", type=int, default=None, help="problems per object and tilt limit (default 100)")
     p.add_argument("--tilts", default=None, help="tilt limits, degrees (default 10,20,...,80)")
-    p.add_argument("--workers", type=int, default=None, help="processes, at least 1 (default: all cores)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes, at least 1 (default: all cores); with a bare --dask, the local cluster's workers",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the study's problems")
     p.add_argument("--sim-per-batch", type=int, default=1, help="plans per object, tilt and planner replayed")
     p.add_argument(
@@ -226,5 +292,21 @@ def add_bench(sub) -> None:
         "--no-normalize", action="store_true", help="keep the objects' own size (default 1 m cube)"
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the study whose journal is in --out-dir (journal.jsonl: every finished batch, "
+        "written as it arrives): only the batches not in it run; refused if it is of other settings",
+    )
+    p.add_argument(
+        "--cache",
+        default=None,
+        help="model cache folder the workers read and write (default $PIVOTPLAN_CACHE or the user cache)",
+    )
+    dask_options(
+        p,
+        models="the models are built on the workers into --cache (a shared folder on a cluster; a worker "
+        "that cannot see it builds its own), and each worker loads the compiled kernels once",
+    )
     planning_options(p, tilt=False)
     p.set_defaults(func=cmd_bench)

@@ -317,3 +317,41 @@ def planner_settings(args):
     if args.lever_margin is not None:
         kw["lever_margin"] = args.lever_margin
     return PlannerSettings(**kw)
+
+
+def dask_options(p: argparse.ArgumentParser, *, models: str) -> None:
+    """``--dask [ADDRESS]`` and ``--dask-timeout``: run the work on a Dask cluster (the cluster extra).
+
+    ``models`` says what the workers do about the object models (it differs by command).
+    """
+    g = p.add_argument_group("cluster options (the cluster extra: pip install 'pivotplan[cluster]')")
+    g.add_argument(
+        "--dask",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help="run on Dask: a bare --dask (put it after the objects) starts a local cluster of one process "
+        "per core (or --workers), --dask tcp://HOST:8786 uses that scheduler's workers, which must read the "
+        f"meshes at the same paths; {models}",
+    )
+    g.add_argument(
+        "--dask-timeout",
+        type=positive,
+        default=10.0,
+        metavar="SECONDS",
+        help="how long to wait for the scheduler and its first worker (default 10)",
+    )
+
+
+def open_dask(args, *, workers: int | None):
+    """The Dask executor of ``--dask`` (a context manager), or a SettingsError that names the extra."""
+    try:
+        from ..study.cluster import check_address, dask_executor
+    except ImportError as exc:
+        raise SettingsError(
+            f"--dask needs Dask distributed ({exc.name or exc} is not installed): "
+            "pip install 'pivotplan[cluster]'"
+        ) from None
+    check_address(args.dask)
+    return dask_executor(args.dask, workers=workers, timeout_s=args.dask_timeout)

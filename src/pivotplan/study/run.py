@@ -22,18 +22,14 @@ import os
 import time
 import warnings
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import PivotplanError
 from .records import PAPER, PLANNERS, BatchResult, FailedPlan, StudyRow, StudySettings, Summary, summarize
-
-if TYPE_CHECKING:
-    pass
 
 __all__ = [
     "PAPER",
@@ -130,6 +126,10 @@ class StudyResult:
         Processes the batches ran on (1: this process).
     wall_s : float
         Seconds the batches took.
+    batch_seconds : dict of (str, float) to float
+        Seconds each batch run here took where it ran, by object as given and tilt limit.
+    resumed : int
+        Batches taken from ``finished`` instead of being run.
     """
 
     rows: list
@@ -137,6 +137,34 @@ class StudyResult:
     failed_batches: list
     workers: int
     wall_s: float
+    batch_seconds: dict = field(default_factory=dict)
+    resumed: int = 0
+
+
+#: ``batch(spec, tilt, settings, *, cache=None) -> BatchResult``: runs one batch.
+BatchFunction = Callable[..., BatchResult]
+#: ``on_batch(spec, tilt, result, seconds)``: a batch finished (for the journal).
+BatchCallback = Callable[[str, float, BatchResult, float], None]
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """What a batch's task sends back: its result, or why it has none, and its seconds."""
+
+    result: BatchResult | None
+    error: str | None
+    seconds: float
+
+
+def _run_one(batch: BatchFunction, spec: str, tilt: float, settings: StudySettings, cache) -> _Outcome:
+    """One batch, where it runs. A PivotplanError (a bad object) is an answer, not a fault:
+    returned, so that an executor's retries are left for faults (a worker that died)."""
+    t0 = time.perf_counter()
+    try:
+        result = batch(spec, tilt, settings, cache=cache)
+    except PivotplanError as exc:
+        return _Outcome(None, str(exc), time.perf_counter() - t0)
+    return _Outcome(result, None, time.perf_counter() - t0)
 
 
 def run_study(
@@ -146,6 +174,10 @@ def run_study(
     workers: int = 1,
     executor: Executor | None = None,
     progress: Callable[[int, int], None] | None = None,
+    cache: str | os.PathLike | None = None,
+    finished: Mapping[tuple[str, float], BatchResult] | None = None,
+    on_batch: BatchCallback | None = None,
+    batch: BatchFunction | None = None,
 ) -> StudyResult:
     """Run every batch (object x tilt limit) of a study and gather the rows in job order.
 
@@ -157,11 +189,25 @@ def run_study(
     settings : StudySettings
     workers : int
         Without ``executor``: 1 runs the batches in this process, more on a process
-        pool of that size (spawned, one thread each).
+        pool of that size (spawned, one thread each). With one: the workers it has (for
+        the record).
     executor : concurrent.futures.Executor, optional
-        Runs the batches instead (anything with ``submit`` returning futures).
+        Runs the batches instead (anything with ``submit`` returning
+        ``concurrent.futures`` futures, e.g. a Dask client's ``get_executor()``).
     progress : callable, optional
-        ``progress(done, total)`` after each batch.
+        ``progress(done, total)`` after each batch (first with the ``finished`` ones).
+    cache : path, optional
+        The model cache folder the batches read (default: each worker's default); give an
+        absolute path that the workers see.
+    finished : mapping of (str, float) to BatchResult, optional
+        Batches already done (a journal's), by object as given and tilt limit: not run
+        again, their rows taken as they are.
+    on_batch : callable, optional
+        ``on_batch(spec, tilt, result, seconds)`` in this process as each batch arrives
+        (not for ``finished`` ones nor for failed ones), e.g. to journal it.
+    batch : callable, optional
+        What runs one batch (default :func:`study_batch`); any picklable function of its
+        signature (tests use one that kills its worker once).
 
     Returns
     -------
@@ -169,43 +215,60 @@ def run_study(
         The same rows for any executor and number of workers: each batch is seeded
         from its object, tilt limit and the study's seed.
     """
+    batch = batch or study_batch
     jobs = [(spec, float(t)) for spec in specs for t in settings.tilts]
+    finished = finished or {}
+    todo = [(spec, t) for spec, t in jobs if (str(spec), t) not in finished]
     rows: list[StudyRow] = []
     failures: list[FailedPlan] = []
     failed: list[str] = []
+    seconds: dict[tuple[str, float], float] = {}
     t0 = time.perf_counter()
+    for spec, t in jobs:
+        old = finished.get((str(spec), t))
+        if old is not None:
+            rows += old.rows
+            failures += old.failures
+    count = len(jobs) - len(todo)
+    if progress is not None and count:
+        progress(count, len(jobs))
 
-    def done(k: int) -> None:
+    def arrived(spec: str, t: float, outcome: _Outcome) -> None:
+        nonlocal count
+        if outcome.result is None:
+            failed.append(f"{spec} at {t:g} deg: {outcome.error}")
+        else:
+            rows.extend(outcome.result.rows)
+            failures.extend(outcome.result.failures)
+            seconds[(str(spec), t)] = outcome.seconds
+            if on_batch is not None:
+                on_batch(str(spec), t, outcome.result, outcome.seconds)
+        count += 1
         if progress is not None:
-            progress(k, len(jobs))
+            progress(count, len(jobs))
 
     if executor is None and workers <= 1:
-        for k, (spec, t) in enumerate(jobs, 1):
-            try:
-                result = study_batch(spec, t, settings)
-                rows += result.rows
-                failures += result.failures
-            except PivotplanError as exc:
-                failed.append(f"{spec} at {t:g} deg: {exc}")
-            done(k)
-    else:
+        for spec, t in todo:
+            arrived(spec, t, _run_one(batch, spec, t, settings, cache))
+    elif todo:
         with contextlib.ExitStack() as stack:
             if executor is None:
                 executor = stack.enter_context(_process_pool(workers))
-            futures = {executor.submit(study_batch, spec, t, settings): (spec, t) for spec, t in jobs}
-            for k, fut in enumerate(as_completed(futures), 1):
+            futures = {
+                executor.submit(_run_one, batch, spec, t, settings, cache): (spec, t) for spec, t in todo
+            }
+            for fut in as_completed(futures):
+                spec, t = futures[fut]
                 try:
-                    result = fut.result()
-                    rows += result.rows
-                    failures += result.failures
+                    outcome = fut.result()
                 except Exception as exc:  # one bad batch must not lose the others
-                    spec, t = futures[fut]
-                    failed.append(f"{spec} at {t:g} deg: {type(exc).__name__}: {exc}")
-                done(k)
+                    outcome = _Outcome(None, f"{type(exc).__name__}: {exc}", 0.0)
+                arrived(spec, t, outcome)
     order = {(object_label(s), float(t)): i for i, (s, t) in enumerate(jobs)}
     rows.sort(key=lambda r: (order[(r.object, r.tilt_limit_deg)], r.planner != "pivoting", r.problem))
     failures.sort(key=lambda f: (order[(f.object, f.tilt_limit_deg)], f.planner != "pivoting", f.problem_id))
-    return StudyResult(rows, failures, failed, max(1, workers), time.perf_counter() - t0)
+    wall = time.perf_counter() - t0
+    return StudyResult(rows, failures, failed, max(1, workers), wall, seconds, len(jobs) - len(todo))
 
 
 def _process_pool(workers: int) -> ProcessPoolExecutor:
@@ -222,7 +285,9 @@ def run_batch(spec: str, tilt: float, settings: StudySettings) -> list[StudyRow]
     return study_batch(spec, tilt, settings).rows
 
 
-def study_batch(spec: str, tilt: float, settings: StudySettings) -> BatchResult:
+def study_batch(
+    spec: str, tilt: float, settings: StudySettings, *, cache: str | os.PathLike | None = None
+) -> BatchResult:
     """Sample, plan, check (and replay) one object's problems at one tilt limit.
 
     Parameters
@@ -232,6 +297,9 @@ def study_batch(spec: str, tilt: float, settings: StudySettings) -> BatchResult:
     tilt : float
         Tilt limit, degrees.
     settings : StudySettings
+    cache : path, optional
+        Model cache folder (default :func:`pivotplan.model.cache.default_cache_dir`); a
+        model not in it is built and stored there.
 
     Returns
     -------
@@ -243,7 +311,7 @@ def study_batch(spec: str, tilt: float, settings: StudySettings) -> BatchResult:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        model = prepare(spec, normalize=settings.normalize, units=settings.units)
+        model = prepare(spec, normalize=settings.normalize, units=settings.units, cache=cache)
     name = object_label(spec)
     problems, unsampled = _batch_problems(model, spec, name, tilt, settings)
     rows, solved, by_row = _planned_rows(model, problems, name, tilt, settings)

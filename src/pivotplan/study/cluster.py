@@ -1,0 +1,167 @@
+"""Dask distributed as the executor of studies and batch model building (the ``cluster`` extra).
+
+:func:`dask_executor` gives a ``concurrent.futures`` executor on Dask: an embedded
+``LocalCluster`` on this machine (processes, one per core, one thread each) or the
+scheduler at an address (``tcp://host:8786``). Every worker loads the planner's compiled
+kernels once when it joins (:class:`WarmKernels`; on one machine they share numba's cache,
+which the caller fills first), and tasks are submitted with retries: a task whose worker
+dies is run again elsewhere (the scheduler's ``allowed-failures``, 3 by default), one that
+raises is retried ``retries`` times.
+
+What the workers read: the object meshes and the model cache at the paths the caller
+gives (on one machine, the caller's; on a cluster, a shared file system or the same
+paths on every node). A worker that does not find a model in the cache builds it and
+stores it there (the same bytes, wherever it is built), so a cluster without a shared
+cache only builds more.
+
+This module imports Dask at import time: import it only when ``--dask`` is asked for
+(the core never does, so an install without the extra plans as before).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import os
+import re
+from collections.abc import Iterator
+from concurrent.futures import Executor
+from dataclasses import dataclass
+
+import dask
+from distributed import Client, LocalCluster
+from distributed.diagnostics.plugin import WorkerPlugin
+
+from ..errors import SettingsError
+
+__all__ = ["LOCAL", "DaskExecutor", "WarmKernels", "check_address", "dask_executor"]
+
+#: The ``--dask`` value (also given by a bare ``--dask``) of an embedded local cluster.
+LOCAL = "local"
+_ADDRESS = re.compile(r"^(?:(tcp|tls|inproc|ucx|ws|wss)://\S+|[\w.-]+:\d+)$")
+
+
+def check_address(address: str) -> str:
+    """``address`` if it names a Dask scheduler (``tcp://host:port``, ``host:port``) or
+    is ``local``; else a SettingsError saying what is expected."""
+    if address == LOCAL or _ADDRESS.match(address):
+        return address
+    raise SettingsError(
+        f"--dask {address}: not a scheduler address; give tcp://HOST:PORT (e.g. tcp://10.0.0.5:8786), "
+        "or a bare --dask (after the objects) for a local cluster"
+    )
+
+
+class WarmKernels(WorkerPlugin):
+    """Load (or compile, once) the planner's kernels on each worker as it joins.
+
+    On one machine the workers load them from the numba cache the caller filled (1-2 s);
+    a node of a cluster compiles them once into its own (10-20 s) unless it shares it
+    (``NUMBA_CACHE_DIR``) or ran ``pivotplan warm``.
+    """
+
+    idempotent = True
+    name = "pivotplan-warm-kernels"
+
+    async def setup(self, worker) -> None:
+        from ..planning.context import warm_up
+
+        # Off the worker's event loop, which must keep answering the scheduler meanwhile.
+        await asyncio.get_running_loop().run_in_executor(None, warm_up)
+
+
+@dataclass(frozen=True)
+class DaskExecutor:
+    """A Dask client ready for work.
+
+    Attributes
+    ----------
+    executor : concurrent.futures.Executor
+        Submits tasks with retries (``Client.get_executor``).
+    client : distributed.Client
+    workers : int
+        Workers connected when the work starts.
+    where : str
+        Said to the user: ``a local Dask cluster of 2 workers``, ``the Dask scheduler at ...``.
+    """
+
+    executor: Executor
+    client: Client
+    workers: int
+    where: str
+
+
+@contextlib.contextmanager
+def dask_executor(
+    address: str = LOCAL,
+    *,
+    workers: int | None = None,
+    timeout_s: float = 10.0,
+    retries: int = 2,
+    allowed_failures: int = 3,
+    warm: bool = True,
+) -> Iterator[DaskExecutor]:
+    """Connect to (or start) a Dask cluster; closed (a local one shut down) on exit.
+
+    Parameters
+    ----------
+    address : str
+        ``local`` for an embedded ``LocalCluster``, else the scheduler's address.
+    workers : int, optional
+        Workers of a local cluster (default: the cores of this machine).
+    timeout_s : float
+        Seconds to wait for the scheduler to answer and for its first worker.
+    retries : int
+        Times a task that raises is run again (a task whose worker dies is rescheduled by
+        the scheduler, up to ``allowed_failures`` deaths).
+    allowed_failures : int
+        Worker deaths a task may cause before it is given up (a local cluster's scheduler;
+        an existing scheduler keeps its own setting).
+    warm : bool
+        Load the planner's kernels on every worker first (:class:`WarmKernels`).
+
+    Raises
+    ------
+    SettingsError
+        When no scheduler answers at ``address`` within ``timeout_s``, or it has no worker.
+    """
+    check_address(address)
+    with contextlib.ExitStack() as stack:
+        if address == LOCAL:
+            n = workers or max(1, os.cpu_count() or 1)
+            stack.enter_context(dask.config.set({"distributed.scheduler.allowed-failures": allowed_failures}))
+            cluster = stack.enter_context(
+                LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
+            )
+            client = stack.enter_context(Client(cluster, set_as_default=False))
+            where = f"a local Dask cluster of {n} worker{'s' if n != 1 else ''}"
+        else:
+            try:
+                client = Client(address, timeout=timeout_s, set_as_default=False)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise SettingsError(
+                    f"--dask {address}: no Dask scheduler answered ({exc}); start one with `dask scheduler` "
+                    "and workers with `dask worker ADDRESS`, or give a bare --dask for a local cluster"
+                ) from None
+            stack.enter_context(client)
+            try:
+                client.wait_for_workers(1, timeout=timeout_s)
+            except (OSError, TimeoutError) as exc:
+                raise SettingsError(
+                    f"--dask {address}: the scheduler has no workers ({exc}); start some with "
+                    f"`dask worker {address}`"
+                ) from None
+            n = len(client.scheduler_info(n_workers=-1)["workers"])
+            where = f"the Dask scheduler at {address} ({n} worker{'s' if n != 1 else ''})"
+        if warm:
+            client.register_plugin(WarmKernels())
+        # pure=False: every submission runs, whatever a long-lived cluster remembers.
+        executor = client.get_executor(retries=retries, pure=False)
+        yield DaskExecutor(executor, client, n, where)
