@@ -11,7 +11,7 @@ import numpy as np
 
 from .._text import length_text
 from ..errors import SettingsError
-from .options import EXIT_INPUT, EXIT_OK, gripper_from_arg, object_options, robot_options
+from .options import EXIT_INPUT, EXIT_OK, dask_options, gripper_from_arg, object_options, robot_options
 from .progress import Bar
 
 
@@ -134,6 +134,14 @@ def _json_summary(report, seconds: float) -> dict:
 
 
 def cmd_prepare(args) -> int:
+    batch = _batch_objects(args.object)
+    if batch is not None:
+        return _prepare_batch(args, batch)
+    if args.dask or args.workers is not None:
+        raise SettingsError(
+            f"--dask and --workers build the models of many objects: give a folder of meshes or a .txt list "
+            f"of objects, not the one object {args.object}"
+        )
     t = time.perf_counter()
     report = load_model(args, progress=not args.json)
     seconds = time.perf_counter() - t
@@ -152,6 +160,114 @@ def cmd_prepare(args) -> int:
             )
         print("\n".join(lines))
     return EXIT_OK
+
+
+def _batch_objects(arg: str) -> list[str] | None:
+    """The objects of a batch ``prepare``: the meshes in a folder, or the lines of a ``.txt``
+    list (mesh paths, relative to the list's folder, or built-in names; ``#`` comments);
+    None for one object."""
+    from ..objects.catalogue import MESH_SUFFIXES
+
+    path = Path(arg)
+    if path.is_dir():
+        found = sorted(str(p) for p in path.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
+        if not found:
+            raise SettingsError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) in the folder {path}")
+        return found
+    if path.suffix.lower() != ".txt":
+        return None
+    try:
+        lines = path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SettingsError(f"cannot read the list of objects {path}: {exc}") from None
+    specs = []
+    for line in lines:
+        item = line.split("#", 1)[0].strip()
+        if not item:
+            continue
+        if item.startswith(("dexnet:", "ycb:")) or Path(item).is_absolute():
+            specs.append(item)
+        else:
+            specs.append(str(path.parent / item))
+    if not specs:
+        raise SettingsError(f"the list {path} names no objects (one mesh path or built-in name per line)")
+    return specs
+
+
+def _prepare_batch(args, specs: list[str]) -> int:
+    """``prepare DIR_OR_LIST``: every model into the cache, one line per object and a summary.
+
+    Exit 0 when every object has its model, 1 when some were refused (each line says why).
+    """
+    import contextlib
+
+    from ..model.batch import PrepareStatus, prepare_many
+    from ..model.cache import default_cache_dir
+    from ..model.grasps import GraspSettings
+    from .options import open_dask
+    from .progress import ItemBar, say
+
+    for given, what in ((args.com, "--com"), (args.robot, "--robot"), (args.no_cache or None, "--no-cache")):
+        if given is not None:
+            raise SettingsError(
+                f"{what} is for one object; a folder or list of objects is built into --cache"
+            )
+    if args.workers is not None and args.workers < 1:
+        raise SettingsError(f"--workers {args.workers}: give at least 1 process")
+    hausdorff, fraction = args.hausdorff, None
+    if isinstance(hausdorff, str):
+        hausdorff, fraction = None, float(hausdorff.rstrip("%")) / 100.0
+    options = {
+        "units": args.units,
+        "normalize": args.normalize,
+        "hausdorff": hausdorff,
+        "hausdorff_fraction": fraction,
+        "seed": args.grasp_seed,
+        "gripper": gripper_from_arg(args.gripper),
+        "grasps": GraspSettings(max_grasps=args.max_grasps) if args.max_grasps is not None else None,
+        "cache": str(Path(args.cache or default_cache_dir()).expanduser().resolve()),
+    }
+    cluster = open_dask(args, workers=args.workers) if args.dask else None
+    t0 = time.perf_counter()
+    bar = ItemBar(len(specs), "object models", "object", enabled=not args.json)
+
+    def line(p, done: int, total: int) -> None:
+        bar.update(done)
+        for w in p.warnings:
+            print(f"warning: {w}", file=sys.stderr)
+        if args.json:
+            print(
+                json.dumps({**p.__dict__, "status": p.status.value, "warnings": list(p.warnings)}), flush=True
+            )
+        elif p.ok:
+            say(
+                f"{p.status.value:8s} {p.spec}: {p.placements} placements, {p.grasps} grasps "
+                f"({p.seconds:.2f} s) -> {p.cache_path}"
+            )
+        else:
+            say(f"{p.status.value:8s} {p.spec}: {p.reason}")
+
+    with contextlib.ExitStack() as stack:
+        dask = stack.enter_context(cluster) if cluster is not None else None
+        where = (
+            dask.where if dask else f"{args.workers or 1} process{'es' if (args.workers or 1) > 1 else ''}"
+        )
+        prepared = prepare_many(
+            specs,
+            executor=dask.executor if dask else None,
+            workers=args.workers or 1,
+            on_result=line,
+            **options,
+        )
+    bar.close()
+    counts = {s: sum(p.status is s for p in prepared) for s in PrepareStatus}
+    text = ", ".join(f"{n} {s.value}" for s, n in counts.items() if n or s is not PrepareStatus.ERROR)
+    if not args.json:
+        print(
+            f"{len(prepared)} objects: {text} in {time.perf_counter() - t0:.1f} s on {where}; "
+            f"models in {options['cache']}"
+        )
+    return EXIT_OK if all(p.ok for p in prepared) else 1
 
 
 def _arm_reach(model, args) -> dict:
@@ -225,9 +341,25 @@ def cmd_objects(args) -> int:
 
 def add_prepare(sub) -> None:
     """The ``prepare`` command's options."""
-    p = sub.add_parser("prepare", help="compute (or load) the object model and print a summary")
-    object_options(p)
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p = sub.add_parser(
+        "prepare",
+        help="compute (or load) the object model and print a summary; of a folder or .txt list of objects, "
+        "every model into the cache (--workers, --dask)",
+    )
+    object_options(p, batch=True)
+    p.add_argument("--json", action="store_true", help="print one JSON object (one per object for a batch)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="for a folder or list: processes building the models (default 1, this one); with a bare "
+        "--dask, the local cluster's workers",
+    )
+    dask_options(
+        p,
+        models="for a folder or list: each worker builds its objects' models into --cache (on a cluster, a "
+        "folder every worker can write; a model found there is not built again)",
+    )
     robot_options(
         p,
         robot_help="also say which configurations this arm (ur5e or panda) reaches from its base",

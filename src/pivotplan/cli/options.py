@@ -151,9 +151,12 @@ def force_ratio(text: str) -> float:
     return v
 
 
-def object_options(p: argparse.ArgumentParser) -> None:
+def object_options(p: argparse.ArgumentParser, *, batch: bool = False) -> None:
+    """The OBJECT argument and the object options (``batch``: a folder or list is taken too)."""
     p.add_argument(
-        "object", help="mesh file (STL/OBJ/PLY/OFF/GLB) or built-in name, e.g. ycb:035_power_drill"
+        "object",
+        help="mesh file (STL/OBJ/PLY/OFF/GLB) or built-in name, e.g. ycb:035_power_drill"
+        + ("; or a folder of meshes, or a .txt file of objects one per line, to build all" if batch else ""),
     )
     g = p.add_argument_group("object options")
     g.add_argument(
