@@ -215,8 +215,8 @@ def _prepare_batch(args, specs: list[str]) -> int:
     if args.workers is not None and args.workers < 1:
         raise SettingsError(f"--workers {args.workers}: give at least 1 process")
     hausdorff, fraction = args.hausdorff, None
-    if isinstance(hausdorff, str):
-        hausdorff, fraction = None, float(hausdorff.rstrip("%")) / 100.0
+    if isinstance(args.hausdorff, str):  # a percentage of the diagonal
+        hausdorff, fraction = None, float(args.hausdorff.rstrip("%")) / 100.0
     options = {
         "units": args.units,
         "normalize": args.normalize,
