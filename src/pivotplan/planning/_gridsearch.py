@@ -22,6 +22,8 @@ import numpy as np
 from numba import njit
 
 _INF = np.inf
+#: Columns filled per call of _fill_columns (a call costs about 0.3 us of reference counting).
+_BLOCK = 8
 
 
 @njit(cache=True)
@@ -58,35 +60,6 @@ def _matmul3_bt(A, B, out):
         a0, a1, a2 = A[r, 0], A[r, 1], A[r, 2]
         for c in range(3):
             out[r, c] = a0 * B[c, 0] + a1 * B[c, 1] + a2 * B[c, 2]
-
-
-@njit(cache=True)
-def _lowest(rz, P, adj_ptr, adj_idx, u):
-    """The lowest world z of the convex polytope with vertices ``P`` (object frame) when
-    ``rz`` is the world z row of the object, and the vertex that has it: by descent along
-    the edges from vertex ``u`` (on a convex polytope, a vertex with no lower neighbour
-    is lowest), or over every vertex when ``adj_ptr`` is empty. Returns (z, vertex)."""
-    if adj_ptr.shape[0] == 0:
-        best = _INF
-        arg = 0
-        for v in range(P.shape[0]):
-            zv = rz[0] * P[v, 0] + rz[1] * P[v, 1] + rz[2] * P[v, 2]
-            if zv < best:
-                best = zv
-                arg = v
-        return best, arg
-    fu = rz[0] * P[u, 0] + rz[1] * P[u, 1] + rz[2] * P[u, 2]
-    while True:
-        nxt = -1
-        for e in range(adj_ptr[u], adj_ptr[u + 1]):
-            w = adj_idx[e]
-            fw = rz[0] * P[w, 0] + rz[1] * P[w, 1] + rz[2] * P[w, 2]
-            if fw < fu:
-                fu = fw
-                nxt = w
-        if nxt < 0:
-            return fu, u
-        u = nxt
 
 
 @njit(cache=True)
@@ -186,6 +159,42 @@ def _roll_rows(R_a, axis, angle, n, rows, filled, upto):
 
 
 @njit(cache=True)
+def _roll_heights(rows, center, hull, adj_ptr, adj_idx, heights, known, upto):
+    """Steps ``known[1] .. upto`` of the roll's ``heights``: the gripper origin's height
+    with P^ resting on the table, from the rows of :func:`_roll_rows` (known up to
+    ``upto``). Each step's lowest vertex is found by descent along the edges from the
+    last step's, kept in ``known[2]``: on a convex polytope a vertex with no lower
+    neighbour is lowest (over every vertex when ``adj_ptr`` is empty)."""
+    u = known[2]
+    for k in range(known[1], upto + 1):
+        r0, r1, r2 = rows[k, 0], rows[k, 1], rows[k, 2]
+        zc = r0 * center[0] + r1 * center[1] + r2 * center[2]
+        if adj_ptr.shape[0] == 0:
+            fu = _INF
+            for v in range(hull.shape[0]):
+                zv = r0 * hull[v, 0] + r1 * hull[v, 1] + r2 * hull[v, 2]
+                if zv < fu:
+                    fu = zv
+                    u = v
+        else:
+            fu = r0 * hull[u, 0] + r1 * hull[u, 1] + r2 * hull[u, 2]
+            while True:
+                nxt = -1
+                for e in range(adj_ptr[u], adj_ptr[u + 1]):
+                    w = adj_idx[e]
+                    fw = r0 * hull[w, 0] + r1 * hull[w, 1] + r2 * hull[w, 2]
+                    if fw < fu:
+                        fu = fw
+                        nxt = w
+                if nxt < 0:
+                    break
+                u = nxt
+        heights[k] = zc - fu
+    known[1] = max(known[1], upto + 1)
+    known[2] = u
+
+
+@njit(cache=True)
 def _roll_code(
     R_a,
     axis,
@@ -218,8 +227,8 @@ def _roll_code(
     gz = np.empty(3)
     for pass_ in range(2):  # tilt first: no geometry needed, and the usual failure
         for k in range(n + 1):
-            if k >= known[0]:
-                known[0] = _roll_rows(R_a, axis, angle, n, rows, known[0], k)
+            if k >= known[0]:  # a few steps at a time: each call costs more than a step
+                known[0] = _roll_rows(R_a, axis, angle, n, rows, known[0], min(n, k + _BLOCK - 1))
             for c in range(3):
                 gz[c] = rows[k, 0] * F_f[0, c] + rows[k, 1] * F_f[1, c] + rows[k, 2] * F_f[2, c]
             if pass_ == 0:
@@ -227,11 +236,7 @@ def _roll_code(
                     return 1
                 continue
             if k >= known[1]:  # k == known[1]: the steps are visited in order
-                zc = rows[k, 0] * center[0] + rows[k, 1] * center[1] + rows[k, 2] * center[2]
-                # From the last step's lowest vertex: one degree on, it is usually lowest still.
-                zmin_obj, known[2] = _lowest(rows[k], hull, adj_ptr, adj_idx, known[2])
-                heights[k] = zc - zmin_obj
-                known[1] = k + 1
+                _roll_heights(rows, center, hull, adj_ptr, adj_idx, heights, known, min(n, k + _BLOCK - 1))
             h = heights[k]
             low = _INF
             for q in range(corners.shape[0]):
@@ -246,14 +251,23 @@ def _roll_code(
 
 
 @njit(cache=True)
-def _relax(c, feasible):
+def _relax_post(c, feasible, post):
+    """Turning the gripper within a pivot column: ``c`` (n,) relaxed in place along runs
+    of feasible rows (one degree per row, both ways), and written to ``post`` (n,) too;
+    returns its least cost."""
     n = c.shape[0]
     for i in range(1, n):
         if feasible[i] and feasible[i - 1] and c[i - 1] + 1.0 < c[i]:
             c[i] = c[i - 1] + 1.0
+    cmin = c[n - 1]
+    post[n - 1] = cmin
     for i in range(n - 2, -1, -1):
         if feasible[i] and feasible[i + 1] and c[i + 1] + 1.0 < c[i]:
             c[i] = c[i + 1] + 1.0
+        post[i] = c[i]
+        if c[i] < cmin:
+            cmin = c[i]
+    return cmin
 
 
 @njit(cache=True)
@@ -287,6 +301,39 @@ def yaw_towards(R_v, R_ref):
 
 
 @njit(cache=True)
+def _roll_to_yaw(R_f, Rj, M, R_t, axis_t):
+    """``R_t = yaw_towards(R_f, Rj)`` and ``axis_t, angle = relative_axis_angle(Rj, R_t)``
+    into the given arrays (``M``: scratch), the same arithmetic without allocating;
+    returns the angle."""
+    _matmul3_bt(R_f, Rj, M)
+    y = math.atan2(M[0, 1] - M[1, 0], M[0, 0] + M[1, 1])
+    c = math.cos(y)
+    s = math.sin(y)
+    for k in range(3):  # Rz(y) @ R_f, as _matmul3 of the full Rz: the same sums
+        R_t[0, k] = c * R_f[0, k] + -s * R_f[1, k] + 0.0 * R_f[2, k]
+        R_t[1, k] = s * R_f[0, k] + c * R_f[1, k] + 0.0 * R_f[2, k]
+        R_t[2, k] = 0.0 * R_f[0, k] + 0.0 * R_f[1, k] + 1.0 * R_f[2, k]
+    _matmul3_bt(R_t, Rj, M)
+    tr = M[0, 0] + M[1, 1] + M[2, 2]
+    angle = math.acos(min(1.0, max(-1.0, (tr - 1.0) / 2.0)))
+    axis_t[0] = M[2, 1] - M[1, 2]
+    axis_t[1] = M[0, 2] - M[2, 0]
+    axis_t[2] = M[1, 0] - M[0, 1]
+    n = math.sqrt(axis_t[0] ** 2 + axis_t[1] ** 2 + axis_t[2] ** 2)
+    if angle < 1e-12:
+        axis_t[0], axis_t[1], axis_t[2] = 1.0, 0.0, 0.0
+        return 0.0
+    if n > 1e-6:
+        axis_t[0] /= n
+        axis_t[1] /= n
+        axis_t[2] /= n
+        return angle
+    a, angle = relative_axis_angle(Rj, R_t)  # near a half turn: rare
+    axis_t[:] = a
+    return angle
+
+
+@njit(cache=True)
 def _frame(theta_deg, x_obj, ref, side, out):
     """Gripper-to-object rotation at relative angle ``theta_deg`` (columns x, y, z)."""
     t = theta_deg * math.pi / 180.0
@@ -302,17 +349,9 @@ def _frame(theta_deg, x_obj, ref, side, out):
 
 
 @njit(cache=True)
-def _plane_coordinates(Rj, P_hat, v, w2, plane_x, plane_y, xs, ys):
-    """Vertex v's pivot-plane coordinates at rotation Rj into xs, ys (``w2``: its world z)."""
-    w0 = Rj[0, 0] * P_hat[v, 0] + Rj[0, 1] * P_hat[v, 1] + Rj[0, 2] * P_hat[v, 2]
-    w1 = Rj[1, 0] * P_hat[v, 0] + Rj[1, 1] * P_hat[v, 1] + Rj[1, 2] * P_hat[v, 2]
-    xs[v] = plane_x[0] * w0 + plane_x[1] * w1 + plane_x[2] * w2
-    ys[v] = plane_y[0] * w0 + plane_y[1] * w1 + plane_y[2] * w2
-
-
-@njit(cache=True)
-def _fill_column(
-    j,
+def _fill_columns(
+    j_lo,
+    j_hi,
     d,
     n_axis,
     R_s,
@@ -352,7 +391,12 @@ def _fill_column(
     adj_ptr,
     adj_idx,
 ):
-    """Compute column j of the grid on demand: object rotation, stability, usable cells.
+    """Compute columns ``j_lo .. j_hi - 1`` of the grid on demand: object rotation,
+    stability, usable cells. Several columns per call: a call with this many arrays costs
+    about 0.3 us of reference counting, close to a column's own work.
+
+    ``free_table, goal_lookup`` (720,): the grasp's tables of 360 relative angles, twice
+    over, so that a column's rows never wrap around.
 
     ``basic[j]``: condition (3) with its margins, the lever margin and the normal-force
     bound (``mechanics.stable_pivot`` without the height error). ``tneed[j]``: the turn
@@ -363,131 +407,146 @@ def _fill_column(
     adj_idx``: the edges of P^ by vertex (see ``GraspGeometry``; empty: use ``edges``).
     """
     R = np.empty((3, 3))
-    _rotate_axis_angle(n_axis, d * j * math.pi / 180.0, R)
-    _matmul3(R, R_s, R_col[j])
-    Rj = R_col[j]
-    # Height of the gripper origin with the object (P^) resting on z = 0; the vertices'
-    # world z and (for the stability test) pivot-plane coordinates, in one pass.
-    zc = Rj[2, 0] * center[0] + Rj[2, 1] * center[1] + Rj[2, 2] * center[2]
-    zmin = _INF
-    nv = P_hat.shape[0]
-    for v in range(nv):
-        w2 = Rj[2, 0] * P_hat[v, 0] + Rj[2, 1] * P_hat[v, 1] + Rj[2, 2] * P_hat[v, 2]
-        zs[v] = w2
-        if w2 < zmin:
-            zmin = w2
-    h = zc - zmin
-    col_ok = h >= z_min - 1e-12 and h + hausdorff <= z_max + 1e-12
-    # Bottom level: robust Theorem 1 against the contact set of Theorem 3.
-    st = False
-    t_need = 0.0
-    if gravity_ok:
-        # The contact set of mechanics.contact_sets: the slice of P^ below zmin + d_H
-        # + tie (vertices and edge crossings), grown by d_H; non-robust: the vertices
-        # within tie of the lowest.
-        level = zmin + (hausdorff if robust else 0.0) + tie + 1e-12 * (1.0 + abs(zmin))
-        r = hausdorff if robust else 0.0
-        x_lo = _INF
-        x_hi = -_INF
-        y_lo = _INF
-        # Pivot-plane coordinates of the vertices below the level and of their
-        # neighbours (the ends of the crossing edges): the others are not needed.
-        for v in range(nv):
-            if zs[v] <= level:
-                _plane_coordinates(Rj, P_hat, v, zs[v], plane_x, plane_y, xs, ys)
-                x_lo = min(x_lo, xs[v])
-                x_hi = max(x_hi, xs[v])
-                y_lo = min(y_lo, ys[v])
-                if robust and adj_ptr.shape[0] > 0:
-                    for e in range(adj_ptr[v], adj_ptr[v + 1]):
-                        w = adj_idx[e]
-                        if zs[w] > level:
-                            _plane_coordinates(Rj, P_hat, w, zs[w], plane_x, plane_y, xs, ys)
-        if robust and adj_ptr.shape[0] == 0:  # every vertex may end a crossing edge
-            for v in range(nv):
-                if zs[v] > level:
-                    _plane_coordinates(Rj, P_hat, v, zs[v], plane_x, plane_y, xs, ys)
-        if robust and adj_ptr.shape[0] > 0:
-            # The edges crossing the level, each from its one endpoint below it (the
-            # few bottom vertices' lists, not every edge), ends ordered as in ``edges``.
-            for v in range(nv):
-                if zs[v] > level:
-                    continue
-                for e in range(adj_ptr[v], adj_ptr[v + 1]):
-                    w = adj_idx[e]
-                    if zs[w] <= level:
-                        continue
-                    p0 = min(v, w)
-                    p1 = max(v, w)
-                    f = (level - zs[p0]) / (zs[p1] - zs[p0])
-                    xc = xs[p0] + f * (xs[p1] - xs[p0])
-                    x_lo = min(x_lo, xc)
-                    x_hi = max(x_hi, xc)
-                    y_lo = min(y_lo, ys[p0] + f * (ys[p1] - ys[p0]))
-        elif robust:
-            for e in range(edges.shape[0]):
-                p0 = edges[e, 0]
-                p1 = edges[e, 1]
-                if (zs[p0] <= level) != (zs[p1] <= level):
-                    f = (level - zs[p0]) / (zs[p1] - zs[p0])
-                    xc = xs[p0] + f * (xs[p1] - xs[p0])
-                    x_lo = min(x_lo, xc)
-                    x_hi = max(x_hi, xc)
-                    y_lo = min(y_lo, ys[p0] + f * (ys[p1] - ys[p0]))
-        x_lo -= r
-        x_hi += r
-        y_lo -= r
-        q_x = 0.0
-        q_y = 0.0
-        c_x = 0.0
-        for a in range(3):
-            qa = Rj[a, 0] * center[0] + Rj[a, 1] * center[1] + Rj[a, 2] * center[2]
-            q_x += plane_x[a] * qa
-            q_y += plane_y[a] * qa
-            c_x += plane_x[a] * (Rj[a, 0] * com[0] + Rj[a, 1] * com[1] + Rj[a, 2] * com[2])
-        # mechanics.stable_pivot: condition (3) with margins, a lever of at least
-        # lever_margin and a table normal force of at most max_force weights.
-        lever_r = (q_x - grasp_margin) - x_hi
-        lever_l = x_lo - (q_x + grasp_margin)
-        st = (
-            q_x - grasp_margin > c_x + com_margin
-            and lever_r > lever_margin
-            and lever_r * max_force >= (q_x + grasp_margin) - (c_x - com_margin)
-        ) or (
-            q_x + grasp_margin < c_x - com_margin
-            and lever_l > lever_margin
-            and lever_l * max_force >= (c_x + com_margin) - (q_x - grasp_margin)
-        )
-        if st and dz_plane > 0.0:
-            # The turn t that lowers the nearest contact by dz on its circle about Q:
-            # L sin t + h cos t = dz + h, i.e. r sin(t + a) = dz + h with r = |O - Q|
-            # and a = atan2(h, L); none when dz + h > r (the contact would pass under
-            # the axis).
-            lever = lever_r if q_x - grasp_margin > c_x + com_margin else lever_l
-            hh = max((q_y + grasp_margin) - y_lo, 0.0)
-            rr = math.sqrt(lever * lever + hh * hh)
-            if dz_plane + hh > rr:
-                t_need = _INF
-            else:
-                t_need = math.asin((dz_plane + hh) / rr) - math.atan2(hh, lever)
-    basic[j] = st
-    tneed[j] = t_need if st else _INF
+    px0, px1, px2 = plane_x[0], plane_x[1], plane_x[2]
+    py0, py1, py2 = plane_y[0], plane_y[1], plane_y[2]
     goal_set = goal_cells.shape[0] > 0
     nr = feasible.shape[1]
-    if not col_ok:
-        feasible[j, :] = False
+    nv = P_hat.shape[0]
+    for j in range(j_lo, j_hi):
+        _rotate_axis_angle(n_axis, d * j * math.pi / 180.0, R)
+        _matmul3(R, R_s, R_col[j])
+        Rj = R_col[j]
+        # Height of the gripper origin with the object (P^) resting on z = 0; the vertices'
+        # world z and (for the stability test) pivot-plane coordinates, in one pass.
+        zc = Rj[2, 0] * center[0] + Rj[2, 1] * center[1] + Rj[2, 2] * center[2]
+        zmin = _INF
+        for v in range(nv):
+            w2 = Rj[2, 0] * P_hat[v, 0] + Rj[2, 1] * P_hat[v, 1] + Rj[2, 2] * P_hat[v, 2]
+            zs[v] = w2
+            if w2 < zmin:
+                zmin = w2
+        h = zc - zmin
+        col_ok = h >= z_min - 1e-12 and h + hausdorff <= z_max + 1e-12
+        # Bottom level: robust Theorem 1 against the contact set of Theorem 3.
+        st = False
+        t_need = 0.0
+        if gravity_ok:
+            # The contact set of mechanics.contact_sets: the slice of P^ below zmin + d_H
+            # + tie (vertices and edge crossings), grown by d_H; non-robust: the vertices
+            # within tie of the lowest.
+            level = zmin + (hausdorff if robust else 0.0) + tie + 1e-12 * (1.0 + abs(zmin))
+            r = hausdorff if robust else 0.0
+            x_lo = _INF
+            x_hi = -_INF
+            y_lo = _INF
+            # Pivot-plane coordinates of the vertices below the level and of their
+            # neighbours (the ends of the crossing edges): the others are not needed.
+            for v in range(nv):
+                if zs[v] <= level:
+                    w0 = Rj[0, 0] * P_hat[v, 0] + Rj[0, 1] * P_hat[v, 1] + Rj[0, 2] * P_hat[v, 2]
+                    w1 = Rj[1, 0] * P_hat[v, 0] + Rj[1, 1] * P_hat[v, 1] + Rj[1, 2] * P_hat[v, 2]
+                    xs[v] = px0 * w0 + px1 * w1 + px2 * zs[v]
+                    ys[v] = py0 * w0 + py1 * w1 + py2 * zs[v]
+                    x_lo = min(x_lo, xs[v])
+                    x_hi = max(x_hi, xs[v])
+                    y_lo = min(y_lo, ys[v])
+                    if robust and adj_ptr.shape[0] > 0:
+                        for e in range(adj_ptr[v], adj_ptr[v + 1]):
+                            w = adj_idx[e]
+                            if zs[w] > level:
+                                w0 = Rj[0, 0] * P_hat[w, 0] + Rj[0, 1] * P_hat[w, 1] + Rj[0, 2] * P_hat[w, 2]
+                                w1 = Rj[1, 0] * P_hat[w, 0] + Rj[1, 1] * P_hat[w, 1] + Rj[1, 2] * P_hat[w, 2]
+                                xs[w] = px0 * w0 + px1 * w1 + px2 * zs[w]
+                                ys[w] = py0 * w0 + py1 * w1 + py2 * zs[w]
+            if robust and adj_ptr.shape[0] == 0:  # every vertex may end a crossing edge
+                for v in range(nv):
+                    if zs[v] > level:
+                        w0 = Rj[0, 0] * P_hat[v, 0] + Rj[0, 1] * P_hat[v, 1] + Rj[0, 2] * P_hat[v, 2]
+                        w1 = Rj[1, 0] * P_hat[v, 0] + Rj[1, 1] * P_hat[v, 1] + Rj[1, 2] * P_hat[v, 2]
+                        xs[v] = px0 * w0 + px1 * w1 + px2 * zs[v]
+                        ys[v] = py0 * w0 + py1 * w1 + py2 * zs[v]
+            if robust and adj_ptr.shape[0] > 0:
+                # The edges crossing the level, each from its one endpoint below it (the
+                # few bottom vertices' lists, not every edge), ends ordered as in ``edges``.
+                for v in range(nv):
+                    if zs[v] > level:
+                        continue
+                    for e in range(adj_ptr[v], adj_ptr[v + 1]):
+                        w = adj_idx[e]
+                        if zs[w] <= level:
+                            continue
+                        p0 = min(v, w)
+                        p1 = max(v, w)
+                        f = (level - zs[p0]) / (zs[p1] - zs[p0])
+                        xc = xs[p0] + f * (xs[p1] - xs[p0])
+                        x_lo = min(x_lo, xc)
+                        x_hi = max(x_hi, xc)
+                        y_lo = min(y_lo, ys[p0] + f * (ys[p1] - ys[p0]))
+            elif robust:
+                for e in range(edges.shape[0]):
+                    p0 = edges[e, 0]
+                    p1 = edges[e, 1]
+                    if (zs[p0] <= level) != (zs[p1] <= level):
+                        f = (level - zs[p0]) / (zs[p1] - zs[p0])
+                        xc = xs[p0] + f * (xs[p1] - xs[p0])
+                        x_lo = min(x_lo, xc)
+                        x_hi = max(x_hi, xc)
+                        y_lo = min(y_lo, ys[p0] + f * (ys[p1] - ys[p0]))
+            x_lo -= r
+            x_hi += r
+            y_lo -= r
+            q_x = 0.0
+            q_y = 0.0
+            c_x = 0.0
+            for a in range(3):
+                qa = Rj[a, 0] * center[0] + Rj[a, 1] * center[1] + Rj[a, 2] * center[2]
+                q_x += plane_x[a] * qa
+                q_y += plane_y[a] * qa
+                c_x += plane_x[a] * (Rj[a, 0] * com[0] + Rj[a, 1] * com[1] + Rj[a, 2] * com[2])
+            # mechanics.stable_pivot: condition (3) with margins, a lever of at least
+            # lever_margin and a table normal force of at most max_force weights.
+            lever_r = (q_x - grasp_margin) - x_hi
+            lever_l = x_lo - (q_x + grasp_margin)
+            st = (
+                q_x - grasp_margin > c_x + com_margin
+                and lever_r > lever_margin
+                and lever_r * max_force >= (q_x + grasp_margin) - (c_x - com_margin)
+            ) or (
+                q_x + grasp_margin < c_x - com_margin
+                and lever_l > lever_margin
+                and lever_l * max_force >= (c_x + com_margin) - (q_x - grasp_margin)
+            )
+            if st and dz_plane > 0.0:
+                # The turn t that lowers the nearest contact by dz on its circle about Q:
+                # L sin t + h cos t = dz + h, i.e. r sin(t + a) = dz + h with r = |O - Q|
+                # and a = atan2(h, L); none when dz + h > r (the contact would pass under
+                # the axis).
+                lever = lever_r if q_x - grasp_margin > c_x + com_margin else lever_l
+                hh = max((q_y + grasp_margin) - y_lo, 0.0)
+                rr = math.sqrt(lever * lever + hh * hh)
+                if dz_plane + hh > rr:
+                    t_need = _INF
+                else:
+                    t_need = math.asin((dz_plane + hh) / rr) - math.atan2(hh, lever)
+        basic[j] = st
+        tneed[j] = t_need if st else _INF
+        if not col_ok:
+            feasible[j, :] = False
+            if goal_set:
+                goal_cells[j, :] = False
+            continue
+        # The tables' entry of row 0, then one per row: the tables are given twice over
+        # (720,), so that the rows never wrap around; no branch in the loop.
+        k = (base + (row_lo - 180) - d * j) % 360
+        thr = clearance - 1e-12
         if goal_set:
-            goal_cells[j, :] = False
-        return
-    k = (base + (row_lo - 180) - d * j) % 360  # the table entry of row 0, then one per row
-    for i in range(nr):
-        ok = band[i] and (h + low_off[i] >= clearance - 1e-12) and free_table[k]
-        feasible[j, i] = ok
-        if goal_set:
-            goal_cells[j, i] = ok and goal_lookup[k]
-        k += 1
-        if k == 360:
-            k = 0
+            for i in range(nr):
+                ok = band[i] & (h + low_off[i] >= thr) & free_table[k + i]
+                feasible[j, i] = ok
+                goal_cells[j, i] = ok & goal_lookup[k + i]
+        else:
+            for i in range(nr):
+                feasible[j, i] = band[i] & (h + low_off[i] >= thr) & free_table[k + i]
 
 
 @njit(cache=True)
@@ -785,8 +844,8 @@ def grid_search(cells, geom, lim, start):
         tie,
         band,
         low_off,
-        free_table,
-        goal_lookup,
+        np.concatenate((free_table, free_table)),
+        np.concatenate((goal_lookup, goal_lookup)),
         base,
         row_lo,
         clearance,
@@ -803,8 +862,8 @@ def grid_search(cells, geom, lim, start):
         adj_ptr,
         adj_idx,
     )
-    _fill_column(0, *fill_args)
-    filled = 1  # columns 0 .. filled - 1 are computed
+    _fill_columns(0, min(J1, _BLOCK), *fill_args)
+    filled = min(J1, _BLOCK)  # columns 0 .. filled - 1 are computed
     sstate = np.zeros(J1, dtype=np.int8)  # stable[j]: 0 unknown, 1 yes, 2 no
     any_source = False
     for i in range(nr):
@@ -859,6 +918,7 @@ def grid_search(cells, geom, lim, start):
     )
     settle_args = (goal_set, R_col, R_f, F_f, known, step, row0, roll_args, release_args)
     R_t = np.eye(3)
+    M_t = np.empty((3, 3))
     axis_t = np.zeros(3)
     angle_t = 0.0
     n_t = 1
@@ -885,14 +945,16 @@ def grid_search(cells, geom, lim, start):
             while e < J1:
                 # Column e, and the columns its height error may turn the object into
                 # when that is more than max_turn (only then does _swing_ok read them).
-                while filled < J1 and filled <= e:
-                    _fill_column(filled, *fill_args)
-                    filled += 1
+                if filled < J1 and filled <= e:
+                    hi = min(J1, max(e + 1, filled + _BLOCK))
+                    _fill_columns(filled, hi, *fill_args)
+                    filled = hi
                 if basic[e] and max_turn < tneed[e] <= max_swing:
                     reach = e + int(math.ceil(tneed[e] * 180.0 / math.pi - 1e-9))
-                    while filled < J1 and filled <= reach:
-                        _fill_column(filled, *fill_args)
-                        filled += 1
+                    if filled < J1 and filled <= reach:
+                        hi = min(J1, max(reach + 1, filled + _BLOCK))
+                        _fill_columns(filled, hi, *fill_args)
+                        filled = hi
                 if not _swing_ok(e, basic, tneed, max_turn, max_swing):
                     break
                 if tneed[e] <= max_turn:
@@ -904,6 +966,7 @@ def grid_search(cells, geom, lim, start):
             if not val and e < J1:
                 sstate[e] = 2
         stable[j] = sstate[j] == 1
+        fj = feasible[j]
         if j > 0:
             if stable[j - 1] and stable[j]:
                 for i in range(nr):
@@ -912,36 +975,39 @@ def grid_search(cells, geom, lim, start):
                         v = c[i - 1] + 1.0
                     if i < nr - 1 and c[i + 1] + 1.0 < v:
                         v = c[i + 1] + 1.0
+                    v = v if fj[i] else _INF
                     t[i] = v
+                    pre[j, i] = v
             else:
                 for i in range(nr):
                     k = i - d
-                    t[i] = c[k] + 1.0 if 0 <= k < nr else _INF
+                    v = c[k] + 1.0 if (0 <= k < nr and fj[i]) else _INF
+                    t[i] = v
+                    pre[j, i] = v
+            c, t = t, c
+        else:
             for i in range(nr):
-                if not feasible[j, i]:
-                    t[i] = _INF
-                c[i] = t[i]
-        for i in range(nr):
-            pre[j, i] = c[i]
+                pre[j, i] = c[i]
         if stable[j]:
-            _relax(c, feasible[j])
-        cmin = _INF
-        for i in range(nr):
-            post[j, i] = c[i]
-            if c[i] < cmin:
-                cmin = c[i]
+            cmin = _relax_post(c, fj, post[j])
+        else:
+            cmin = _INF
+            for i in range(nr):
+                post[j, i] = c[i]
+                if c[i] < cmin:
+                    cmin = c[i]
         if cmin < _INF:
             last = j
         if cmin >= best:
             break
         if not goal_set:
+            g = (delta + d * j + 180.0) % 360.0 - 180.0
+            r = int(round(g)) + row0
+            if r < 0 or r >= nr or c[r] >= best:
+                continue
             angle0 = _rotation_angle(R_col[j], R_f)
             roll0 = angle0 * 180.0 / math.pi
             if cmin + roll0 >= best:
-                continue
-            g = (delta + d * j + 180.0) % 360.0 - 180.0
-            r = int(round(g)) + row0
-            if r < 0 or r >= nr or c[r] == _INF:
                 continue
             if (not exact_goal) and (not stable[j]):
                 continue
@@ -975,8 +1041,14 @@ def grid_search(cells, geom, lim, start):
         # gripper's -z_world is a(t) cos(theta) + b(t) sin(theta): one table per column
         # settles the tilt of every candidate before the full check.
         pivot_end_ok = not (stable[j] and tneed[j] > max_turn)  # see the single goal above
-        R_t = yaw_towards(R_f, R_col[j])
-        axis_t, angle_t = relative_axis_angle(R_col[j], R_t)
+        some = False
+        for i in range(nr):
+            if goal_cells[j, i] and c[i] < best:
+                some = True
+                break
+        if not some:
+            continue
+        angle_t = _roll_to_yaw(R_f, R_col[j], M_t, R_t, axis_t)
         roll_t = angle_t * 180.0 / math.pi
         if cmin + roll_t >= best:
             continue

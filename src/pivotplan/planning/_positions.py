@@ -111,24 +111,40 @@ def pivot_vertices(R, hull, tie, adj_ptr, adj_idx):
     stack = np.empty(nv, dtype=np.int64)
     u = 0
     for k in range(n):
-        rz = R[k, 2]
+        # This state's world z row and the next one's, as scalars (views of R would
+        # cost reference counting in this loop).
+        r0, r1, r2 = R[k, 2, 0], R[k, 2, 1], R[k, 2, 2]
+        kn = k + 1 if k < n - 1 else k
+        n0, n1, n2 = R[kn, 2, 0], R[kn, 2, 1], R[kn, 2, 2]
         if adj_ptr.shape[0] == 0:
             zmin = np.inf
             for v in range(nv):
-                zmin = min(zmin, rz[0] * hull[v, 0] + rz[1] * hull[v, 1] + rz[2] * hull[v, 2])
+                zmin = min(zmin, r0 * hull[v, 0] + r1 * hull[v, 1] + r2 * hull[v, 2])
         else:
-            zmin, u = _descend(rz, hull, adj_ptr, adj_idx, u)
+            # The lowest vertex by descent along the edges from the last state's (on a
+            # convex polytope a vertex with no lower neighbour is lowest).
+            zmin = r0 * hull[u, 0] + r1 * hull[u, 1] + r2 * hull[u, 2]
+            while True:
+                nxt_v = -1
+                for e in range(adj_ptr[u], adj_ptr[u + 1]):
+                    w = adj_idx[e]
+                    fw = r0 * hull[w, 0] + r1 * hull[w, 1] + r2 * hull[w, 2]
+                    if fw < zmin:
+                        zmin = fw
+                        nxt_v = w
+                if nxt_v < 0:
+                    break
+                u = nxt_v
         z_off[k] = zmin
         # Of the vertices in the band (exactly lowest, for the last state), the least by
         # (z at the next state, index).
         band = zmin + tie + 1e-12 * (1.0 + abs(zmin)) if k < n - 1 else zmin
-        nxt = R[k + 1, 2] if k < n - 1 else rz
         best = np.inf
         arg = nv
         if adj_ptr.shape[0] == 0:
             for v in range(nv):
-                if rz[0] * hull[v, 0] + rz[1] * hull[v, 1] + rz[2] * hull[v, 2] <= band:
-                    zn = nxt[0] * hull[v, 0] + nxt[1] * hull[v, 1] + nxt[2] * hull[v, 2]
+                if r0 * hull[v, 0] + r1 * hull[v, 1] + r2 * hull[v, 2] <= band:
+                    zn = n0 * hull[v, 0] + n1 * hull[v, 1] + n2 * hull[v, 2]
                     if zn < best or (zn == best and v < arg):
                         best, arg = zn, v
         else:
@@ -139,38 +155,19 @@ def pivot_vertices(R, hull, tie, adj_ptr, adj_idx):
             while top >= 0:
                 v = stack[top]
                 top -= 1
-                zn = nxt[0] * hull[v, 0] + nxt[1] * hull[v, 1] + nxt[2] * hull[v, 2]
+                zn = n0 * hull[v, 0] + n1 * hull[v, 1] + n2 * hull[v, 2]
                 if zn < best or (zn == best and v < arg):
                     best, arg = zn, v
                 for e in range(adj_ptr[v], adj_ptr[v + 1]):
                     w = adj_idx[e]
                     if marks[w] != stamp:
                         marks[w] = stamp
-                        if rz[0] * hull[w, 0] + rz[1] * hull[w, 1] + rz[2] * hull[w, 2] <= band:
+                        if r0 * hull[w, 0] + r1 * hull[w, 1] + r2 * hull[w, 2] <= band:
                             top += 1
                             stack[top] = w
         for c in range(3):
             contact[k, c] = hull[arg, c]
     return contact, z_off
-
-
-@njit(cache=True)
-def _descend(rz, P, adj_ptr, adj_idx, u):
-    """The least of ``rz . P[v]`` over a convex polytope's vertices, and the vertex, by
-    descent along the edges from vertex ``u`` (``_gridsearch._lowest``; kept here, as a
-    kernel may only call kernels of its own file: numba's cache checks that file only)."""
-    fu = rz[0] * P[u, 0] + rz[1] * P[u, 1] + rz[2] * P[u, 2]
-    while True:
-        nxt = -1
-        for e in range(adj_ptr[u], adj_ptr[u + 1]):
-            w = adj_idx[e]
-            fw = rz[0] * P[w, 0] + rz[1] * P[w, 1] + rz[2] * P[w, 2]
-            if fw < fu:
-                fu = fw
-                nxt = w
-        if nxt < 0:
-            return fu, u
-        u = nxt
 
 
 @njit(cache=True)
@@ -196,50 +193,61 @@ def _plane(axis):
 
 
 @njit(cache=True)
-def _contact_box(Rk, P_hat, edges, px_dir, py_dir, hausdorff, robust, tie):
-    """``mechanics.contact_sets`` for one rotation: (x_lo, x_hi, y_lo, y_hi) in the plane."""
+def _contact_boxes(R_obj, states, group, plane_x, plane_y, P_hat, edges, hausdorff, robust, tie):
+    """``mechanics.contact_sets`` at the given states: ``(m, 4)`` rows (x_lo, x_hi, y_lo,
+    y_hi) in the pivot plane of each state's group (``group`` (m,); ``plane_x, plane_y``
+    (g, 3)). All states in one call: a call with this many arrays costs about as much
+    as a state's box."""
     nv = P_hat.shape[0]
     z = np.empty(nv)
     px = np.empty(nv)
     py = np.empty(nv)
-    a = np.inf
-    for v in range(nv):
-        w0 = Rk[0, 0] * P_hat[v, 0] + Rk[0, 1] * P_hat[v, 1] + Rk[0, 2] * P_hat[v, 2]
-        w1 = Rk[1, 0] * P_hat[v, 0] + Rk[1, 1] * P_hat[v, 1] + Rk[1, 2] * P_hat[v, 2]
-        w2 = Rk[2, 0] * P_hat[v, 0] + Rk[2, 1] * P_hat[v, 1] + Rk[2, 2] * P_hat[v, 2]
-        z[v] = w2
-        px[v] = w0 * px_dir[0] + w1 * px_dir[1] + w2 * px_dir[2]
-        py[v] = w0 * py_dir[0] + w1 * py_dir[1] + w2 * py_dir[2]
-        a = min(a, w2)
+    out = np.empty((states.shape[0], 4))
     with_edges = robust and edges.shape[0] > 0
-    if with_edges:
-        level = a + hausdorff + max(tie, 0.0)
-    else:
-        level = a + (hausdorff if robust else 0.0) + max(tie, 0.0) + 1e-12 * (1.0 + abs(a))
-    x_lo = np.inf
-    x_hi = -np.inf
-    y_lo = np.inf
-    y_hi = -np.inf
-    for v in range(nv):
-        if z[v] <= level:
-            x_lo = min(x_lo, px[v])
-            x_hi = max(x_hi, px[v])
-            y_lo = min(y_lo, py[v])
-            y_hi = max(y_hi, py[v])
     r = hausdorff if robust else 0.0
-    if with_edges:
-        for e in range(edges.shape[0]):
-            i = edges[e, 0]
-            j = edges[e, 1]
-            if (z[i] <= level) != (z[j] <= level):
-                f = min(1.0, max(0.0, (level - z[i]) / (z[j] - z[i])))
-                cx = px[i] + f * (px[j] - px[i])
-                cy = py[i] + f * (py[j] - py[i])
-                x_lo = min(x_lo, cx)
-                x_hi = max(x_hi, cx)
-                y_lo = min(y_lo, cy)
-                y_hi = max(y_hi, cy)
-    return x_lo - r, x_hi + r, y_lo - r, y_hi + r
+    for q in range(states.shape[0]):
+        k = states[q]
+        g = group[q]
+        a = np.inf
+        for v in range(nv):
+            w0 = R_obj[k, 0, 0] * P_hat[v, 0] + R_obj[k, 0, 1] * P_hat[v, 1] + R_obj[k, 0, 2] * P_hat[v, 2]
+            w1 = R_obj[k, 1, 0] * P_hat[v, 0] + R_obj[k, 1, 1] * P_hat[v, 1] + R_obj[k, 1, 2] * P_hat[v, 2]
+            w2 = R_obj[k, 2, 0] * P_hat[v, 0] + R_obj[k, 2, 1] * P_hat[v, 1] + R_obj[k, 2, 2] * P_hat[v, 2]
+            z[v] = w2
+            px[v] = w0 * plane_x[g, 0] + w1 * plane_x[g, 1] + w2 * plane_x[g, 2]
+            py[v] = w0 * plane_y[g, 0] + w1 * plane_y[g, 1] + w2 * plane_y[g, 2]
+            a = min(a, w2)
+        if with_edges:
+            level = a + hausdorff + max(tie, 0.0)
+        else:
+            level = a + (hausdorff if robust else 0.0) + max(tie, 0.0) + 1e-12 * (1.0 + abs(a))
+        x_lo = np.inf
+        x_hi = -np.inf
+        y_lo = np.inf
+        y_hi = -np.inf
+        for v in range(nv):
+            if z[v] <= level:
+                x_lo = min(x_lo, px[v])
+                x_hi = max(x_hi, px[v])
+                y_lo = min(y_lo, py[v])
+                y_hi = max(y_hi, py[v])
+        if with_edges:
+            for e in range(edges.shape[0]):
+                i = edges[e, 0]
+                j = edges[e, 1]
+                if (z[i] <= level) != (z[j] <= level):
+                    f = min(1.0, max(0.0, (level - z[i]) / (z[j] - z[i])))
+                    cx = px[i] + f * (px[j] - px[i])
+                    cy = py[i] + f * (py[j] - py[i])
+                    x_lo = min(x_lo, cx)
+                    x_hi = max(x_hi, cx)
+                    y_lo = min(y_lo, cy)
+                    y_hi = max(y_hi, cy)
+        out[q, 0] = x_lo - r
+        out[q, 1] = x_hi + r
+        out[q, 2] = y_lo - r
+        out[q, 3] = y_hi + r
+    return out
 
 
 @njit(cache=True)
@@ -255,17 +263,22 @@ def slide_tests(R_obj, pivot, x_obj, grasp_center, P_hat, edges, hausdorff, robu
     slide = np.zeros(n, dtype=np.bool_)
     jam = np.zeros((n, 4, 3))
     keys = np.empty((n, 3))  # rounded axis of each group's first state
-    firsts = np.empty(n, dtype=np.int64)
+    axes = np.empty((n, 3))  # the grasp axis of each group's first state
+    plane_x = np.empty((n, 3))  # and its pivot plane
+    plane_y = np.empty((n, 3))
     n_groups = 0
-    axis = np.empty(3)
+    moves = np.empty(n, dtype=np.int64)  # the pivot motions k, their start states, groups
+    starts = np.empty(n, dtype=np.int64)
+    group = np.empty(n, dtype=np.int64)
+    m = 0
     key = np.empty(3)
     for k in range(1, n):
         if not pivot[k]:
             continue
         s0 = k - 1  # the state the motion starts from
         for r in range(3):
-            axis[r] = R_obj[s0, r, 0] * x_obj[0] + R_obj[s0, r, 1] * x_obj[1] + R_obj[s0, r, 2] * x_obj[2]
-            key[r] = np.rint(axis[r] * 1e9) / 1e9
+            ar = R_obj[s0, r, 0] * x_obj[0] + R_obj[s0, r, 1] * x_obj[1] + R_obj[s0, r, 2] * x_obj[2]
+            key[r] = np.rint(ar * 1e9) / 1e9
         g = -1
         for q in range(n_groups):
             if keys[q, 0] == key[0] and keys[q, 1] == key[1] and keys[q, 2] == key[2]:
@@ -274,14 +287,26 @@ def slide_tests(R_obj, pivot, x_obj, grasp_center, P_hat, edges, hausdorff, robu
         if g < 0:
             g = n_groups
             keys[g, :] = key
-            firsts[g] = s0
+            for r in range(3):
+                axes[g, r] = (
+                    R_obj[s0, r, 0] * x_obj[0] + R_obj[s0, r, 1] * x_obj[1] + R_obj[s0, r, 2] * x_obj[2]
+                )
+            pxd, pyd, _ = _plane(axes[g])
+            plane_x[g, :] = pxd
+            plane_y[g, :] = pyd
             n_groups += 1
-        f = firsts[g]
-        a0 = np.empty(3)
-        for r in range(3):
-            a0[r] = R_obj[f, r, 0] * x_obj[0] + R_obj[f, r, 1] * x_obj[1] + R_obj[f, r, 2] * x_obj[2]
-        pxd, pyd, _ = _plane(a0)
-        x_lo, x_hi, y_lo, y_hi = _contact_box(R_obj[s0], P_hat, edges, pxd, pyd, hausdorff, robust, tie)
+        moves[m] = k
+        starts[m] = s0
+        group[m] = g
+        m += 1
+    boxes = _contact_boxes(
+        R_obj, starts[:m], group[:m], plane_x, plane_y, P_hat, edges, hausdorff, robust, tie
+    )
+    for q in range(m):
+        k = moves[q]
+        s0 = starts[q]
+        g = group[q]
+        x_lo, x_hi, y_lo, y_hi = boxes[q, 0], boxes[q, 1], boxes[q, 2], boxes[q, 3]
         qx = 0.0
         qy = 0.0
         for r in range(3):
@@ -290,17 +315,18 @@ def slide_tests(R_obj, pivot, x_obj, grasp_center, P_hat, edges, hausdorff, robu
                 + R_obj[s0, r, 1] * grasp_center[1]
                 + R_obj[s0, r, 2] * grasp_center[2]
             )
-            qx += qr * pxd[r]
-            qy += qr * pyd[r]
+            qx += qr * plane_x[g, r]
+            qy += qr * plane_y[g, r]
         xs = (x_lo - qx, x_hi - qx, x_lo - qx, x_hi - qx)
         ys = (y_lo - qy, y_lo - qy, y_hi - qy, y_hi - qy)
+        a0, a1, a2 = axes[g, 0], axes[g, 1], axes[g, 2]
         for c in range(4):
-            d0 = xs[c] * pxd[0] + ys[c] * pyd[0]
-            d1 = xs[c] * pxd[1] + ys[c] * pyd[1]
-            d2 = xs[c] * pxd[2] + ys[c] * pyd[2]
-            jam[k, c, 0] = a0[1] * d2 - a0[2] * d1
-            jam[k, c, 1] = a0[2] * d0 - a0[0] * d2
-            jam[k, c, 2] = a0[0] * d1 - a0[1] * d0
+            d0 = xs[c] * plane_x[g, 0] + ys[c] * plane_y[g, 0]
+            d1 = xs[c] * plane_x[g, 1] + ys[c] * plane_y[g, 1]
+            d2 = xs[c] * plane_x[g, 2] + ys[c] * plane_y[g, 2]
+            jam[k, c, 0] = a1 * d2 - a2 * d1
+            jam[k, c, 1] = a2 * d0 - a0 * d2
+            jam[k, c, 2] = a0 * d1 - a1 * d0
         slide[k] = True
     return slide, jam
 
