@@ -302,3 +302,41 @@ def test_the_rotation_angle_alone_is_relative_axis_angles_bit_for_bit():
     R[1] = R[0]  # no turn at all
     for a, b in zip(R[::2], R[1::2], strict=True):
         assert _rotation_angle(a, b) == relative_axis_angle(a, b)[1]
+
+
+def _grid_rows_by_rotation(n_axis, G_s, tilt):
+    """The rows inside the tilt band by the exact test at every one of the 360 rows."""
+    from pivotplan.planning._gridsearch import _rotate_axis_angle
+
+    R = np.empty((3, 3))
+    inside = []
+    for a in range(360):
+        _rotate_axis_angle(n_axis, (a - 180) * np.pi / 180.0, R)
+        zz = R[2, 0] * G_s[0, 2] + R[2, 1] * G_s[1, 2] + R[2, 2] * G_s[2, 2]
+        inside.append(np.arccos(min(1.0, max(-1.0, -zz))) <= tilt + 1e-9)
+    return np.array(inside)
+
+
+def test_grid_rows_screen_keeps_the_exact_band():
+    # grid_rows tells clear rows by a cosine formula and tests only those near the band's
+    # edges exactly: the band must be the exact test's, row for row, also at the tilts
+    # where it is all or nothing and for axes along the world axes.
+    from pivotplan.geometry.rotations import matrix_from_quaternion
+    from pivotplan.planning._gridsearch import grid_rows
+
+    rng = np.random.default_rng(3)
+    corners = rng.normal(size=(8, 3)) * 0.05
+    for k in range(400):
+        n = rng.normal(size=3)
+        n = n / np.linalg.norm(n) if k % 5 else np.eye(3)[k % 3]
+        G_s = np.ascontiguousarray(matrix_from_quaternion(rng.normal(size=4)))
+        tilt = float(rng.uniform(0, np.pi)) if k % 7 else float(rng.choice([0.0, np.pi / 2, np.pi]))
+        inside = _grid_rows_by_rotation(n, G_s, tilt)
+        lo, band, low_off = grid_rows(n, G_s, corners, tilt)
+        if not inside.any():
+            assert lo == -1 and len(band) == 0
+            continue
+        first, last = np.flatnonzero(inside)[[0, -1]]
+        assert lo == first
+        assert band.tolist() == inside[first : last + 1].tolist()
+        assert low_off.shape == band.shape

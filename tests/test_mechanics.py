@@ -199,3 +199,23 @@ def test_compiled_slide_tests_agree_with_the_mechanics_formulas(rng, robust):
     for k in range(len(R) - 1):
         on = z[k] <= z_off[k] + 1e-9 + 1e-12 * (1 + abs(z_off[k]))
         assert np.isclose(contact[k] @ R[k + 1, 2], z[k + 1][on].min(), atol=0, rtol=0)
+
+
+def test_held_motion_sums_the_angles_and_steps_of_a_screw_motion():
+    # A gripper turning about z by 1 degree per step while moving 1 mm per step: 90
+    # degrees and 90 mm over 91 states; with lifts, steps that do not turn are left out.
+    from pivotplan.planning._positions import held_motion
+
+    t = np.radians(np.arange(91.0))
+    R = np.zeros((91, 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 2, 2] = np.cos(t), -np.sin(t), 1.0
+    R[:, 1, 0], R[:, 1, 1] = np.sin(t), np.cos(t)
+    p = np.zeros((91, 3))
+    p[:, 0] = np.arange(91) * 1e-3
+    rot, trans = held_motion(R, p, False)
+    assert rot == pytest.approx(90.0, abs=1e-4)
+    assert trans == pytest.approx(0.090, rel=1e-12)
+    R[50:] = R[50]  # from state 50 on a straight move without turning
+    rot, trans = held_motion(R, p, True)
+    assert rot == pytest.approx(50.0, abs=1e-4)
+    assert trans == pytest.approx(0.050, rel=1e-12)

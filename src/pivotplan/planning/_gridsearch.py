@@ -24,6 +24,9 @@ from numba import njit
 _INF = np.inf
 #: Columns filled per call of _fill_columns (a call costs about 0.3 us of reference counting).
 _BLOCK = 8
+#: cos and sin of the grid rows' angles, -180 .. 179 degrees (a screen; see grid_rows).
+_ROW_COS = np.cos(np.radians(np.arange(360) - 180.0))
+_ROW_SIN = np.sin(np.radians(np.arange(360) - 180.0))
 
 
 @njit(cache=True)
@@ -1125,10 +1128,24 @@ def grid_rows(n_axis, G_s, corners, tilt):
     inside = np.zeros(360, dtype=np.bool_)
     lo = -1
     hi = -1
+    # The gripper z's height is A + B cos + C sin of the row's angle (Rodrigues): rows
+    # clearly inside or outside the band are told by that; the rest, near its edges,
+    # by the exact test (the same arithmetic as every row had before).
+    x, y, z = n_axis[0], n_axis[1], n_axis[2]
+    g0, g1, g2 = G_s[0, 2], G_s[1, 2], G_s[2, 2]
+    zn = z * (x * g0 + y * g1 + z * g2)
+    A, B, C = zn, g2 - zn, x * g1 - y * g0
+    cos_band = math.cos(min(tilt + 1e-9, math.pi))
     for a in range(360):
-        _rotate_axis_angle(n_axis, (a - 180) * math.pi / 180.0, R)
-        zz = R[2, 0] * G_s[0, 2] + R[2, 1] * G_s[1, 2] + R[2, 2] * G_s[2, 2]
-        ok = math.acos(min(1.0, max(-1.0, -zz))) <= tilt + 1e-9
+        up = -(A + B * _ROW_COS[a] + C * _ROW_SIN[a])  # -z_world of the gripper's z
+        if up > cos_band + 1e-7:
+            ok = True
+        elif up < cos_band - 1e-7:
+            ok = False
+        else:
+            _rotate_axis_angle(n_axis, (a - 180) * math.pi / 180.0, R)
+            zz = R[2, 0] * g0 + R[2, 1] * g1 + R[2, 2] * g2
+            ok = math.acos(min(1.0, max(-1.0, -zz))) <= tilt + 1e-9
         inside[a] = ok
         if ok:
             if lo < 0:

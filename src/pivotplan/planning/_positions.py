@@ -332,6 +332,30 @@ def slide_tests(R_obj, pivot, x_obj, grasp_center, P_hat, edges, hausdorff, robu
 
 
 @njit(cache=True)
+def held_motion(R_grp, grp_pos, lifts):
+    """The gripper's rotation (degrees, the sum of the angles between consecutive
+    rotations) and translation (metres) over one grasp's ``(n, 3, 3)`` rotations and
+    ``(n, 3)`` positions; with ``lifts``, moves that turn by less than 1e-4 degrees (the
+    straight lifts and descents of pick-and-place) are left out of the translation."""
+    rot = 0.0
+    trans = 0.0
+    for k in range(R_grp.shape[0] - 1):
+        tr = 0.0  # trace of R_k^T R_k+1
+        for i in range(3):
+            tr += R_grp[k, 0, i] * R_grp[k + 1, 0, i] + R_grp[k, 1, i] * R_grp[k + 1, 1, i]
+            tr += R_grp[k, 2, i] * R_grp[k + 1, 2, i]
+        ang = math.degrees(math.acos(min(1.0, max(-1.0, (tr - 1.0) / 2.0))))
+        rot += ang
+        if lifts and ang < 1e-4:
+            continue
+        d0 = grp_pos[k + 1, 0] - grp_pos[k, 0]
+        d1 = grp_pos[k + 1, 1] - grp_pos[k, 1]
+        d2 = grp_pos[k + 1, 2] - grp_pos[k, 2]
+        trans += math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    return rot, trans
+
+
+@njit(cache=True)
 def quaternions_from_matrices(R):
     """``geometry.rotations.quaternion_from_matrix`` of ``(n, 3, 3)`` rotations, compiled:
     the same arithmetic (Shepperd's method: divide by the largest of 4w^2, 4x^2, 4y^2,

@@ -95,14 +95,12 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
 def motion_stats(segments) -> tuple[float, float]:
     """Gripper rotation (degrees) and translation (metres) while the object is held,
     leaving out the straight lifts and descents of pick-and-place (as the paper does)."""
+    from ._positions import held_motion  # compiled
+
     rot = trans = 0.0
     for seg in segments:
-        G = seg.R_grp
-        rel = np.einsum("nji,njk->nik", G[:-1], G[1:])
-        ang = np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1))
-        step = np.linalg.norm(np.diff(seg.grp_pos, axis=0), axis=1)
-        rot += float(np.degrees(ang.sum()))
-        if seg.lifts:  # straight lifts and descents turn by less than 1e-4 degrees
-            step = np.where(np.degrees(ang) >= 1e-4, step, 0.0)
-        trans += float(step.sum())
+        G, p = np.ascontiguousarray(seg.R_grp), np.ascontiguousarray(seg.grp_pos)
+        r, t = held_motion(G, p, bool(seg.lifts))
+        rot += r
+        trans += t
     return rot, trans
