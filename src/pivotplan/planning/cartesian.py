@@ -107,9 +107,9 @@ def place_on_table(
         t0,
     )
     gripper = np.einsum("nij,j->ni", R_obj, m) + t
-    out = np.any((gripper < workspace_min - 1e-9) | (gripper > workspace_max + 1e-9), axis=1)
-    if out.any():
-        k = int(np.argmax(out))
+    lo, hi = workspace_min - 1e-9, workspace_max + 1e-9
+    if (gripper.min(axis=0) < lo).any() or (gripper.max(axis=0) > hi).any():
+        k = int(np.argmax(np.any((gripper < lo) | (gripper > hi), axis=1)))
         return Placed(
             None,
             None,
@@ -122,7 +122,7 @@ def place_on_table(
 def _friction_interval(friction: float | tuple[float, float]) -> tuple[float, float]:
     """The table friction as an interval ``(lo, hi)`` (equal ends for a known value)."""
     # np.isscalar narrows to numpy's scalar union, not to the float of the annotation: cast.
-    if np.isscalar(friction):
+    if isinstance(friction, int | float) or np.isscalar(friction):
         mu_lo, mu_hi = (float(cast(float, friction)), float(cast(float, friction)))
     else:
         mu_lo, mu_hi = map(float, cast("tuple[float, float]", friction))

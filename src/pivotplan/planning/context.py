@@ -24,6 +24,8 @@ if TYPE_CHECKING:
 __all__ = ["PlanningContext"]
 
 _DEG = np.pi / 180.0
+#: usable_tilt arrays kept (360 floats each) before the store is emptied.
+_USABLE_TILTS_KEPT = 4096
 
 
 class PlanningContext:
@@ -80,6 +82,7 @@ class PlanningContext:
         # of mass 1.2 mm off).
         self.placement_ok = np.array([p.margin > self.com_margin for p in model.placements], dtype=bool)
         self._frames: dict = {}
+        self._usable_tilts: dict = {}  # (placement, grasp) -> usable_tilt
         self._adhoc: list[GraspFrame] = []
         self._collider: ObjectCollider | None = None
         self._edges: dict = {}
@@ -204,7 +207,15 @@ class PlanningContext:
         """Tilt (radians) of grasp ``gf`` at placement ``v`` per gripper angle, inf where unusable."""
         graph = self.graph
         if gf.index is not None:
-            return np.where(graph.usable[v, gf.index], graph.tilt[v, gf.index].astype(float), np.inf)
+            key = (v, gf.index)
+            tilt = self._usable_tilts.get(key)
+            if tilt is None:
+                if len(self._usable_tilts) >= _USABLE_TILTS_KEPT:
+                    self._usable_tilts.clear()
+                tilt = np.where(graph.usable[v, gf.index], graph.tilt[v, gf.index].astype(float), np.inf)
+                tilt.flags.writeable = False  # shared by the callers
+                self._usable_tilts[key] = tilt
+            return tilt
         p = self.model.placements[v]
         R = matrix_from_quaternion(p.quat_wxyz)
         one = GraspSet(

@@ -17,6 +17,7 @@ with the table), C (centre of mass) and Q (the grasp axis, a point in the plane)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,11 +71,11 @@ def pivot_plane(axis_world: np.ndarray) -> PivotPlane:
     """The pivoting plane of a unit grasp axis ``(3,)`` in the world."""
     n = np.asarray(axis_world, dtype=float)
     c = cross3(n, _Z)
-    s = float(np.linalg.norm(c))
+    s = math.sqrt(c.dot(c))  # np.linalg.norm's arithmetic, without its overhead
     if s < 1e-9:
         return PivotPlane(np.array([1.0, 0, 0]), np.array([0.0, 1.0, 0]), 0.0)
     y = _Z - (_Z @ n) * n
-    return PivotPlane(c / s, y / np.linalg.norm(y), s)
+    return PivotPlane(c / s, y / math.sqrt(y.dot(y)), s)
 
 
 @dataclass(frozen=True, eq=False)

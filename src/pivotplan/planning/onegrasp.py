@@ -72,6 +72,14 @@ class GraspFrame:
         d = self.p2 - self.p1
         return d / np.linalg.norm(d)
 
+    @functools.cached_property
+    def kernel_vectors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``x_obj``, ``reference``, ``side`` and ``center`` ``(3,)`` as writable float
+        copies, made once: the compiled kernels are typed on writable arrays (a cached
+        model's are read-only). The kernels only read them."""
+        x, r, s, c = (np.array(v, dtype=float) for v in (self.x_obj, self.reference, self.side, self.center))
+        return x, r, s, c
+
     def rotation(self, theta: np.ndarray) -> np.ndarray:
         """Gripper-to-object rotations at relative angles ``theta`` (radians), ``(n, 3, 3)``."""
         t = np.atleast_1d(np.asarray(theta, dtype=float))[:, None]
@@ -81,6 +89,15 @@ class GraspFrame:
         x = np.broadcast_to(self.x_obj, z.shape)
         y = np.cross(z, x)
         return np.stack([x, y, z], axis=2)
+
+    def rotation_at(self, theta: float) -> np.ndarray:
+        """``rotation([theta])[0]`` (radians) for one angle: ``(3, 3)``, the same arithmetic."""
+        z = math.cos(theta) * self.reference + math.sin(theta) * self.side
+        R = np.empty((3, 3))
+        R[:, 0] = self.x_obj
+        R[:, 1] = cross3(z, self.x_obj)
+        R[:, 2] = z
+        return R
 
     def angle(self, R_grp2obj: np.ndarray) -> float:
         """Relative angle (radians) of a gripper-to-object rotation on this grasp."""

@@ -18,6 +18,11 @@ from .onegrasp import GraspFrame, Limits, Motion, OneGraspResult, held_ok
 __all__ = ["exact_goal_reached", "plan_pivoting"]
 
 _DEG = np.pi / 180.0
+#: A start angle's fraction of a degree this far from 0 and 1 reads the collision-free
+#: table as ``GraspFrame.free_at`` does at every ``k + frac``: both neighbours (free_at
+#: takes an angle within 1e-6 of a whole degree as that degree; ``k + frac`` is exact to
+#: about 1e-13 for k < 360).
+_CLEAR_OF_EDGES = 2e-6
 
 
 def plan_pivoting(
@@ -138,15 +143,13 @@ def _grid_records(ctx, gf: GraspFrame, n, plane, R_s, R_f, F_f, lim: Limits, gra
     dz_plane = dz / plane.s if plane.s > 0 else np.inf
     # Writable copies: the compiled kernel is typed on writable arrays (cached models
     # are read-only), and one signature avoids a second compilation.
-    ref = np.array(gf.reference, dtype=float)
-    side = np.array(gf.side, dtype=float)
-    x_obj = np.array(gf.x_obj, dtype=float)
+    x_obj, ref, side, center = gf.kernel_vectors
     geom = GraspGeometry(
         x_obj,
         ref,
         side,
         gf.corners,
-        gf.center,
+        center,
         ctx.simplified_vertices,
         ctx.simplified_edges,
         ctx.com,
@@ -192,7 +195,12 @@ def _search_grid(
     base = int(np.floor(theta_s))
     frac = theta_s - base
     # entry k: relative angle k + frac (a writable copy: the kernel's one signature)
-    free_table = np.array(gf.free, dtype=bool) if frac == 0.0 else gf.free_at(np.arange(360) + frac)
+    if frac == 0.0:
+        free_table = np.array(gf.free, dtype=bool)
+    elif _CLEAR_OF_EDGES < frac < 1.0 - _CLEAR_OF_EDGES:
+        free_table = _lookup(gf.free, frac)
+    else:  # within a hair of free_at's 1e-6 rule: its own arithmetic
+        free_table = np.asarray(gf.free_at(np.arange(360) + frac))
     if start_table is not None:
         sources = _lookup(start_table, frac)[(base + rows) % 360]
     else:
@@ -241,7 +249,7 @@ def _no_path(found: _Found, gravity_ok: bool, delta: float, goal_table) -> OneGr
     return OneGraspResult(None, f"gripper rotation planning: {why}", "middle")
 
 
-_MODES = np.array(["pivot", "roll"], dtype=object)  # by stage_one's roll flag
+_PIVOT, _ROLL = "pivot", "roll"  # the modes, by stage_one's roll flag
 
 
 def _motion(best: tuple, i0: int, n, R_s, G_s, R_f, F_f, G_f, goal_table) -> OneGraspResult:
@@ -261,7 +269,7 @@ def _motion(best: tuple, i0: int, n, R_s, G_s, R_f, F_f, G_f, goal_table) -> One
     R_grp = np.concatenate([G1, R2[1:] @ F_f])
     if len(R2) > 1 and G_f is not None and goal_table is None:
         R_grp[-1] = G_f
-    modes = tuple(_MODES[rolls.view(np.int8)]) + ("roll",) * (len(R2) - 1)
+    modes = tuple([_ROLL if r else _PIVOT for r in rolls.tolist()]) + (_ROLL,) * (len(R2) - 1)
     rotation = float(turned + np.degrees(angle2))
     return OneGraspResult(Motion(R_obj, R_grp, modes), gripper_rotation_deg=rotation)
 

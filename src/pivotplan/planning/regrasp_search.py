@@ -153,7 +153,7 @@ class RegraspSearch:
 
     def _frame(self, R: np.ndarray, gf: GraspFrame, k: float) -> np.ndarray:
         """Gripper-to-world rotation at relative angle ``k`` degrees."""
-        return R @ gf.rotation(np.array([k * _DEG]))[0]
+        return R @ gf.rotation_at(k * _DEG)
 
     def _pick_and_place_pairs(self, a, b, gf, st, R_b, tilt_b) -> list:
         """One firm grasp: one gripper angle, usable at both ends."""
