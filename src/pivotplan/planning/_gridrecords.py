@@ -111,8 +111,14 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
 
 def _compile() -> None:
     """Call every kernel once on tiny inputs of the planner's argument types."""
-    from ._gridsearch import backtrack, grid_rows, roll_rotations, search_both, stage_one
-    from ._positions import integrate_positions, pivot_vertices, quaternions_from_matrices, slide_tests
+    from ._gridsearch import backtrack, grid_rows, path_motion, search_both
+    from ._positions import (
+        held_motion,
+        integrate_positions,
+        pivot_vertices,
+        quaternions_from_matrices,
+        slide_tests,
+    )
 
     eye = np.eye(3)
     v3 = np.array([1.0, 0.0, 0.0])
@@ -148,11 +154,12 @@ def _compile() -> None:
             start,
         )
     pre, post = np.zeros((2, 3)), np.zeros((2, 3))
-    path = backtrack(0, 0, 1, pre, post, np.zeros((2, 3), dtype=bool), np.zeros(2, dtype=bool))
-    stage_one(np.zeros((1, 2), dtype=np.int64), 1, 0, 0.0, np.zeros(2, dtype=bool), v3, eye, eye)
-    del path
+    table = (pre, post, np.zeros((2, 3), dtype=bool), np.zeros(2, dtype=bool))
+    backtrack(0, 0, 1, *table)  # the tests' and _backtrack_cells' entry
+    for F, G in ((eye, eye), (np.zeros((0, 3)), np.zeros((0, 3)))):
+        path_motion(0, 0, 1, *table, 0, 0.0, v3, eye, eye, eye, F, G, 0.1)
     grid_rows(v3, eye, np.zeros((1, 3)), 0.5)
-    roll_rotations(eye, eye, 0.1)
+    held_motion(np.stack([eye, eye]), np.zeros((2, 3)), False)
     none = np.zeros(0, dtype=np.int64)
     pivot_vertices(np.stack([eye, eye]), np.zeros((1, 3)), 0.0, none, none)
     quaternions_from_matrices(np.stack([eye, eye]))

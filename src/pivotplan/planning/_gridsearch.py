@@ -1292,6 +1292,54 @@ def roll_rotations(R_a, R_b, step):
 
 
 @njit(cache=True)
+def path_motion(j, i, d, pre, post, feasible, stable, i0, goal_psi, n_axis, R_s, G_s, R_f, F_f, G_f, step):
+    """A grid path's whole motion, in one call: :func:`backtrack` from cell (j, i),
+    :func:`stage_one` along it, and stage 2, the roll to ``R_f`` (:func:`roll_rotations`)
+    with the gripper fixed on the object.
+
+    ``F_f`` (3, 3): the gripper-to-object rotation held in stage 2; empty (0, 3): the
+    one the path ends with (a goal placement, released at any usable angle). ``G_f``
+    (3, 3): the final gripper rotation, set exactly on the last state when the roll has
+    steps; empty (0, 3): none.
+
+    Returns
+    -------
+    R_obj, R_grp : (n, 3, 3) float
+        Object and gripper rotations, stage 1 then stage 2.
+    rolls : (n,) bool
+        The motion arriving at the state is a roll (stage 2's all are).
+    rotation : float
+        Gripper rotation, degrees (stage 1's turning and stage 2's roll).
+    ok : bool
+        False for an inconsistent cost table (a bug): the arrays are then empty.
+    """
+    cells = backtrack(j, i, d, pre, post, feasible, stable)
+    if cells.shape[0] == 0:
+        return np.empty((0, 3, 3)), np.empty((0, 3, 3)), np.zeros(0, dtype=np.bool_), 0.0, False
+    R1, G1, rolls1, turned = stage_one(cells, d, i0, goal_psi, stable, n_axis, R_s, G_s)
+    m = R1.shape[0]
+    F = np.empty((3, 3))
+    if F_f.shape[0] == 0:  # released at the relative angle the path ends with
+        _matmul3(R1[m - 1].T.copy(), G1[m - 1], F)
+    else:
+        F[:, :] = F_f
+    R2, angle2 = roll_rotations(R1[m - 1].copy(), R_f, step)
+    k = R2.shape[0] - 1
+    R_obj = np.empty((m + k, 3, 3))
+    R_grp = np.empty((m + k, 3, 3))
+    rolls = np.ones(m + k, dtype=np.bool_)
+    R_obj[:m] = R1
+    R_grp[:m] = G1
+    rolls[:m] = rolls1
+    for s in range(k):
+        R_obj[m + s] = R2[s + 1]
+        _matmul3(R2[s + 1], F, R_grp[m + s])
+    if k > 0 and G_f.shape[0] == 3:
+        R_grp[m + k - 1] = G_f
+    return R_obj, R_grp, rolls, turned + angle2 * 180.0 / math.pi, True
+
+
+@njit(cache=True)
 def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, geom, lim, start):
     """:func:`grid_search` in both directions of object rotation, the second bounded by
     the first's cost; the cheaper path wins (the first on a tie).

@@ -254,24 +254,37 @@ _PIVOT, _ROLL = "pivot", "roll"  # the modes, by stage_one's roll flag
 
 def _motion(best: tuple, i0: int, n, R_s, G_s, R_f, F_f, G_f, goal_table) -> OneGraspResult:
     """The path's object and gripper rotations, stage 1 then stage 2, with their modes."""
-    from ._gridsearch import roll_rotations, stage_one
+    from ._gridsearch import path_motion
 
     d, j, r, goal_psi, pre, post, feasible, stable, R_goal = best
     if goal_table is not None:
         R_f = R_goal  # the placement, turned to the yaw this path rolls to
-    cells = _backtrack_cells(j, r, d, pre, post, feasible, stable)
     # A pivot run ends only where the grid allows it to end (see _gridsearch.grid_search).
-    R1, G1, rolls, turned = stage_one(cells, d, i0, float(goal_psi), stable, n, R_s, G_s)
-    if goal_table is not None:
-        F_f = R1[-1].T @ G1[-1]  # released at the relative angle the path ends with
-    R2, angle2 = roll_rotations(R1[-1], np.ascontiguousarray(R_f), _DEG)
-    R_obj = np.concatenate([R1, R2[1:]])
-    R_grp = np.concatenate([G1, R2[1:] @ F_f])
-    if len(R2) > 1 and G_f is not None and goal_table is None:
-        R_grp[-1] = G_f
-    modes = tuple([_ROLL if r else _PIVOT for r in rolls.tolist()]) + (_ROLL,) * (len(R2) - 1)
-    rotation = float(turned + np.degrees(angle2))
-    return OneGraspResult(Motion(R_obj, R_grp, modes), gripper_rotation_deg=rotation)
+    R_obj, R_grp, rolls, rotation, ok = path_motion(
+        int(j),
+        int(r),
+        int(d),
+        pre,
+        post,
+        feasible,
+        stable,
+        int(i0),
+        float(goal_psi),
+        np.ascontiguousarray(n, dtype=float),
+        np.ascontiguousarray(R_s, dtype=float),
+        np.ascontiguousarray(G_s, dtype=float),
+        np.ascontiguousarray(R_f, dtype=float),
+        _NONE if goal_table is not None else np.ascontiguousarray(F_f, dtype=float),
+        _NONE if G_f is None or goal_table is not None else np.ascontiguousarray(G_f, dtype=float),
+        _DEG,
+    )
+    if not ok:  # pragma: no cover - a broken table
+        raise RuntimeError("gripper rotation path reconstruction failed: inconsistent cost table")
+    modes = tuple([_ROLL if x else _PIVOT for x in rolls.tolist()])
+    return OneGraspResult(Motion(R_obj, R_grp, modes), gripper_rotation_deg=float(rotation))
+
+
+_NONE = np.zeros((0, 3))  # no matrix, for path_motion
 
 
 def exact_goal_reached(delta: float, goal_table) -> bool:
