@@ -112,13 +112,7 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
 def _compile() -> None:
     """Call every kernel once on tiny inputs of the planner's argument types."""
     from ._gridsearch import backtrack, grid_rows, path_motion, search_both
-    from ._positions import (
-        held_motion,
-        integrate_positions,
-        pivot_vertices,
-        quaternions_from_matrices,
-        slide_tests,
-    )
+    from ._positions import held_motion, quaternions_from_matrices, table_positions
 
     eye = np.eye(3)
     v3 = np.array([1.0, 0.0, 0.0])
@@ -160,31 +154,11 @@ def _compile() -> None:
         path_motion(0, 0, 1, *table, 0, 0.0, v3, eye, eye, eye, F, G, 0.1)
     grid_rows(v3, eye, np.zeros((1, 3)), 0.5)
     held_motion(np.stack([eye, eye]), np.zeros((2, 3)), False)
-    none = np.zeros(0, dtype=np.int64)
-    pivot_vertices(np.stack([eye, eye]), np.zeros((1, 3)), 0.0, none, none)
     quaternions_from_matrices(np.stack([eye, eye]))
-    slide_tests(
-        np.stack([eye, eye]),
-        np.ones(2, dtype=bool),
-        v3,
-        v3,
-        np.zeros((2, 3)),
-        np.zeros((1, 2), dtype=np.int64),
-        0.0,
-        True,
-        0.0,
-    )
-    integrate_positions(
-        np.stack([eye, eye]),
-        np.zeros((2, 3)),
-        np.zeros(2),
-        np.zeros(3),
-        np.zeros(2, dtype=bool),
-        np.zeros((2, 4, 3)),
-        0.5,
-        0.5,
-        0.25,
-        np.zeros(2),
-        0.1,
-        np.zeros(3),
-    )
+    none = np.zeros(0, dtype=np.int64)
+    two = np.stack([eye, eye])
+    table_positions(
+        two, np.ones(2, dtype=bool), np.zeros((1, 3)), 0.0, none, none, v3, v3, np.zeros((2, 3)),
+        np.zeros((1, 2), dtype=np.int64), 0.0, True, 0.0, 0.5, 0.5, 0.25, np.zeros(2), 0.1, np.zeros(2),
+        -np.ones(3), np.ones(3),
+    )  # fmt: skip

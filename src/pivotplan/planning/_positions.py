@@ -356,6 +356,75 @@ def held_motion(R_grp, grp_pos, lifts):
 
 
 @njit(cache=True)
+def table_positions(
+    R_obj,
+    pivot,
+    hull,
+    corner_tie,
+    hull_ptr,
+    hull_idx,
+    x_obj,
+    grasp_center,
+    P_hat,
+    edges,
+    hausdorff,
+    robust,
+    tie,
+    friction,
+    friction_hi,
+    min_ratio,
+    centre,
+    slide_step,
+    start_xy,
+    workspace_min,
+    workspace_max,
+):
+    """``cartesian.place_on_table``'s compiled part, in one call: the corners each motion
+    turns about (:func:`pivot_vertices` on the real hull, band ``corner_tie``), which
+    pivot motions may slide (:func:`slide_tests` on P^), the object positions from the
+    gripper's start xy (:func:`integrate_positions`) and the gripper positions.
+
+    Returns
+    -------
+    t, gripper : (n, 3) float
+        Object origin and gripper origin, world frame, metres.
+    out : int
+        The first state whose gripper leaves the workspace box (1e-9 slack), -1: none.
+    """
+    n = R_obj.shape[0]
+    m0, m1, m2 = grasp_center[0], grasp_center[1], grasp_center[2]
+    contact, z_off = pivot_vertices(R_obj, hull, corner_tie, hull_ptr, hull_idx)
+    t0 = np.empty(3)
+    for c in range(2):
+        t0[c] = start_xy[c] - (R_obj[0, c, 0] * m0 + R_obj[0, c, 1] * m1 + R_obj[0, c, 2] * m2)
+    t0[2] = -z_off[0]
+    slide, jam = slide_tests(R_obj, pivot, x_obj, grasp_center, P_hat, edges, hausdorff, robust, tie)
+    t = integrate_positions(
+        R_obj,
+        contact,
+        z_off,
+        grasp_center,
+        slide,
+        jam,
+        friction,
+        friction_hi,
+        min_ratio,
+        centre,
+        slide_step,
+        t0,
+    )
+    gripper = np.empty((n, 3))
+    out = -1
+    for k in range(n):
+        for c in range(3):
+            g = (R_obj[k, c, 0] * m0 + R_obj[k, c, 1] * m1 + R_obj[k, c, 2] * m2) + t[k, c]
+            gripper[k, c] = g
+            if out < 0 and (g < workspace_min[c] - 1e-9 or g > workspace_max[c] + 1e-9):
+                out = k
+    return t, gripper, out
+
+
+@njit(cache=True)
 def quaternions_from_matrices(R):
     """``geometry.rotations.quaternion_from_matrix`` of ``(n, 3, 3)`` rotations, compiled:
     the same arithmetic (Shepperd's method: divide by the largest of 4w^2, 4x^2, 4y^2,

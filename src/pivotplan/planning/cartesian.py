@@ -64,57 +64,46 @@ def place_on_table(
     tie : float
         Height band within which points count as touching the table, metres.
     """
-    from ._positions import integrate_positions, pivot_vertices, slide_tests
+    from ._positions import table_positions  # compiled
 
-    R_obj = np.ascontiguousarray(R_obj)
     # Which corner a motion turns about is a question of rounding only (a face on the
     # table): a band far below the checker's 1e-6 D, so that the corner taken is one the
     # checker also sees on the table. The stability tests use the wide ``tie``.
-    contact, z_off = pivot_vertices(R_obj, ctx.hull_vertices, 1e-9 * float(ctx.diagonal), *ctx.hull_adjacency)
-    m = np.ascontiguousarray(gf.center, dtype=float)
-    t0 = np.empty(3)
-    t0[:2] = start_xy - (R_obj[0] @ m)[:2]
-    t0[2] = -z_off[0]
-    centre = (workspace_min[:2] + workspace_max[:2]) / 2.0
-    # slide[k]: the pivot motion from state k - 1 to k may slide, judged (Theorem 2,
-    # robustly) at the state it starts from; jam: its moment directions.
+    # pivot[k]: the motion from state k - 1 to k may slide, judged (Theorem 2, robustly)
+    # at the state it starts from.
     pivot = np.array(modes, dtype=object) == "pivot"
     pivot[0] = False
-    slide, jam = slide_tests(
-        R_obj,
+    mu_lo, mu_hi = _friction_interval(friction)
+    hull_ptr, hull_idx = ctx.hull_adjacency
+    t, gripper, out = table_positions(
+        np.ascontiguousarray(R_obj),
         pivot,
+        ctx.hull_vertices,
+        1e-9 * float(ctx.diagonal),
+        hull_ptr,
+        hull_idx,
         np.ascontiguousarray(gf.x_obj, dtype=float),
-        m,
+        np.ascontiguousarray(gf.center, dtype=float),
         ctx.simplified_vertices,
         ctx.simplified_edges,
         float(hausdorff),
         bool(robust),
         float(tie),
-    )
-    mu_lo, mu_hi = _friction_interval(friction)
-    t = integrate_positions(
-        R_obj,
-        contact,
-        z_off,
-        m,
-        slide,
-        jam,
         float(mu_lo),
         float(mu_hi),
         SLIDE_MIN_RATIO,
-        np.ascontiguousarray(centre, dtype=float),
+        np.ascontiguousarray((workspace_min[:2] + workspace_max[:2]) / 2.0, dtype=float),
         float(slide_step),
-        t0,
+        np.ascontiguousarray(start_xy, dtype=float),
+        np.ascontiguousarray(workspace_min, dtype=float),
+        np.ascontiguousarray(workspace_max, dtype=float),
     )
-    gripper = np.einsum("nij,j->ni", R_obj, m) + t
-    lo, hi = workspace_min - 1e-9, workspace_max + 1e-9
-    if (gripper.min(axis=0) < lo).any() or (gripper.max(axis=0) > hi).any():
-        k = int(np.argmax(np.any((gripper < lo) | (gripper > hi), axis=1)))
+    if out >= 0:
         return Placed(
             None,
             None,
-            f"Cartesian planning: the gripper leaves the workspace box at step {k} "
-            f"(at {np.round(gripper[k], 4).tolist()})",
+            f"Cartesian planning: the gripper leaves the workspace box at step {out} "
+            f"(at {np.round(gripper[out], 4).tolist()})",
         )
     return Placed(t, gripper)
 
