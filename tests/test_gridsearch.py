@@ -340,3 +340,24 @@ def test_grid_rows_screen_keeps_the_exact_band():
         assert lo == first
         assert band.tolist() == inside[first : last + 1].tolist()
         assert low_off.shape == band.shape
+
+
+def test_the_start_angles_table_by_lookup_is_free_ats_at_every_degree():
+    # _search_grid reads the collision-free table at k + frac by _lookup (whole tables)
+    # wherever that agrees with GraspFrame.free_at's 1e-6 rule: fractions just off a whole
+    # degree either way (the start angles of placements), in between, and near 1e-6.
+    from pivotplan.planning.onegrasp import GraspFrame
+    from pivotplan.planning.pivoting import _CLEAR_OF_EDGES, _lookup
+
+    rng = np.random.default_rng(4)
+    free = rng.random(360) < 0.6
+    g = GraspFrame("k", 0, np.zeros(3), np.ones(3), np.eye(3)[0], np.eye(3)[1], free, np.zeros((24, 3)), ())
+    near = np.linspace(-1e-8, 1e-8, 201)
+    tiny = 10.0 ** -np.arange(3, 16)
+    fracs = np.concatenate([rng.uniform(0, 1, 500), 1e-6 + near, 1 - 1e-6 + near, tiny, 1 - tiny])
+    used = 0
+    for f in fracs[(fracs > 0) & (fracs < 1)]:
+        if abs(f - 1e-6) > _CLEAR_OF_EDGES and abs(1 - f - 1e-6) > _CLEAR_OF_EDGES:
+            used += 1
+            assert np.array_equal(_lookup(free, f), g.free_at(np.arange(360) + f)), f
+    assert used > 700

@@ -18,11 +18,11 @@ from .onegrasp import GraspFrame, Limits, Motion, OneGraspResult, held_ok
 __all__ = ["exact_goal_reached", "plan_pivoting"]
 
 _DEG = np.pi / 180.0
-#: A start angle's fraction of a degree this far from 0 and 1 reads the collision-free
-#: table as ``GraspFrame.free_at`` does at every ``k + frac``: both neighbours (free_at
-#: takes an angle within 1e-6 of a whole degree as that degree; ``k + frac`` is exact to
-#: about 1e-13 for k < 360).
-_CLEAR_OF_EDGES = 2e-6
+#: A start angle's fraction of a degree this far from 1e-6 and from 1 - 1e-6 reads the
+#: collision-free table as ``GraspFrame.free_at`` does at every ``k + frac`` (free_at
+#: takes an angle within 1e-6 of a whole degree as that degree, else both neighbours;
+#: ``k + frac`` is exact to about 1e-13 for k < 360): by ``_lookup``, whole tables.
+_CLEAR_OF_EDGES = 1e-9
 
 
 def plan_pivoting(
@@ -197,7 +197,7 @@ def _search_grid(
     # entry k: relative angle k + frac (a writable copy: the kernel's one signature)
     if frac == 0.0:
         free_table = np.array(gf.free, dtype=bool)
-    elif _CLEAR_OF_EDGES < frac < 1.0 - _CLEAR_OF_EDGES:
+    elif abs(frac - 1e-6) > _CLEAR_OF_EDGES and abs(1.0 - frac - 1e-6) > _CLEAR_OF_EDGES:
         free_table = _lookup(gf.free, frac)
     else:  # within a hair of free_at's 1e-6 rule: its own arithmetic
         free_table = np.asarray(gf.free_at(np.arange(360) + frac))
