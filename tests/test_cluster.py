@@ -242,3 +242,39 @@ def test_the_core_never_imports_dask():
         "bad = [m for m in ('dask', 'distributed') if m in sys.modules]; assert not bad, bad"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_an_address_that_is_not_a_dask_scheduler_is_one_line(tmp_path, capsys):
+    # Another service on the port (here one that answers every connection with an HTTP
+    # error): Dask's handshake reads a frame length from foreign bytes. Said in one line,
+    # exit 2, no half-made client left to print a traceback at exit.
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    stop = threading.Event()
+
+    def answer() -> None:
+        server.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                continue
+            with conn:
+                conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n" * 64)
+
+    thread = threading.Thread(target=answer, daemon=True)
+    thread.start()
+    try:
+        port = server.getsockname()[1]
+        args = ["bench", "dexnet:mug", *BENCH, "--no-progress", "--out-dir", str(tmp_path / "o")]
+        assert main([*args, "--dask", f"tcp://127.0.0.1:{port}", "--dask-timeout", "2"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "not in Dask's protocol" in err and "Traceback" not in err
+    finally:
+        stop.set()
+        thread.join()
+        server.close()

@@ -71,6 +71,23 @@ class WarmKernels(WorkerPlugin):
         await asyncio.get_running_loop().run_in_executor(None, warm_up)
 
 
+def _no_scheduler(address: str, timeout_s: float) -> str | None:
+    """Why nothing at ``address`` completes Dask's handshake within ``timeout_s``, or None."""
+    from distributed.comm import connect
+
+    async def handshake() -> None:
+        comm = await connect(address, timeout=timeout_s)
+        await comm.close()
+
+    try:
+        asyncio.run(asyncio.wait_for(handshake(), timeout_s + 1.0))
+    except (OSError, TimeoutError) as exc:  # refused, unreachable, timed out
+        return f"{type(exc).__name__}: {exc}"
+    except Exception as exc:  # something answered, in another protocol
+        return f"something answers there, but not in Dask's protocol ({type(exc).__name__})"
+    return None
+
+
 @dataclass(frozen=True)
 class DaskExecutor:
     """A Dask client ready for work.
@@ -143,13 +160,20 @@ def dask_executor(
             client = stack.enter_context(Client(cluster, set_as_default=False))
             where = f"a local Dask cluster of {n} worker{'s' if n != 1 else ''}"
         else:
-            try:
-                client = Client(address, timeout=timeout_s, set_as_default=False)
-            except (OSError, TimeoutError, ValueError) as exc:
+            # A handshake first: a Client made against something that is not a Dask
+            # scheduler (a wrong port, another service) fails in odd ways (a frame length
+            # read from foreign bytes, a MemoryError) and leaves a half-made client behind.
+            why = _no_scheduler(address, timeout_s)
+            if why is None:
+                try:
+                    client = Client(address, timeout=timeout_s, set_as_default=False)
+                except Exception as exc:  # any failure to connect is the user's to fix
+                    why = f"{type(exc).__name__}: {exc}"
+            if why is not None:
                 raise SettingsError(
-                    f"--dask {address}: no Dask scheduler answered ({exc}); start one with `dask scheduler` "
+                    f"--dask {address}: no Dask scheduler answered ({why}); start one with `dask scheduler` "
                     "and workers with `dask worker ADDRESS`, or give a bare --dask for a local cluster"
-                ) from None
+                )
             stack.enter_context(client)
             try:
                 client.wait_for_workers(1, timeout=timeout_s)
