@@ -63,7 +63,7 @@ def cluster(tmp_path_factory):
                 n_workers=2,
                 processes=True,
                 threads_per_worker=1,
-                dashboard_address=None,
+                dashboard_address=":0",
                 silence_logs=logging.ERROR,
             ) as local,
             Client(local, set_as_default=False) as client,
@@ -278,3 +278,23 @@ def test_an_address_that_is_not_a_dask_scheduler_is_one_line(tmp_path, capsys):
         stop.set()
         thread.join()
         server.close()
+
+
+def _trim_threshold_env():
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_")
+
+
+def test_workers_plan_with_the_usual_heap_thresholds(cluster, monkeypatch):
+    # Dask's nanny sets MALLOC_TRIM_THRESHOLD_, which made planning 35-40% slower in a
+    # worker (every large array a fresh mmap). Our local cluster leaves it out; on any
+    # other worker (the fixture's cluster has Dask's default environment) the plugin puts
+    # glibc's thresholds back, which it can do where the variable is set.
+    from pivotplan.study.cluster import _planning_heap, dask_executor
+
+    assert set(cluster.run(_trim_threshold_env).values()) == {"65536"}
+    if sys.platform.startswith("linux"):
+        assert all(cluster.run(_planning_heap).values())
+    # (A nanny also sets it in the process that starts it: the fixture's did, here.)
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    with dask_executor(workers=1, warm=False) as dx:
+        assert set(dx.client.run(_trim_threshold_env).values()) == {None}

@@ -67,6 +67,7 @@ class WarmKernels(WorkerPlugin):
     async def setup(self, worker) -> None:
         from ..planning.context import warm_up
 
+        _planning_heap()
         # Off the worker's event loop, which must keep answering the scheduler meanwhile.
         await asyncio.get_running_loop().run_in_executor(None, warm_up)
 
@@ -86,6 +87,29 @@ def _no_scheduler(address: str, timeout_s: float) -> str | None:
     except Exception as exc:  # something answered, in another protocol
         return f"something answers there, but not in Dask's protocol ({type(exc).__name__})"
     return None
+
+
+def _planning_heap() -> bool:
+    """Give glibc's allocator its usual large thresholds back in this process (a Dask
+    worker); True when it was changed.
+
+    Dask's nanny starts workers with ``MALLOC_TRIM_THRESHOLD_=65536``. Setting it turns
+    off glibc's dynamic mmap threshold, so every array over 128 kB (the grid search's cost
+    tables) is a fresh mmap, faulted in page by page: planning ran 35-40% slower in a
+    worker than in a plain process. These are the values the dynamic threshold reaches.
+    """
+    if "MALLOC_TRIM_THRESHOLD_" not in os.environ:
+        return False
+    try:
+        import ctypes
+        import ctypes.util
+
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # not glibc: nothing to undo
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    return bool(mallopt(m_mmap_threshold, 32 * 2**20)) and bool(mallopt(m_trim_threshold, 64 * 2**20))
 
 
 @dataclass(frozen=True)
@@ -147,13 +171,23 @@ def dask_executor(
     with contextlib.ExitStack() as stack:
         if address == LOCAL:
             n = workers or max(1, os.cpu_count() or 1)
-            stack.enter_context(dask.config.set({"distributed.scheduler.allowed-failures": allowed_failures}))
+            # The workers' environment without MALLOC_TRIM_THRESHOLD_ (see _planning_heap).
+            environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}) or {})
+            environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+            stack.enter_context(
+                dask.config.set(
+                    {
+                        "distributed.scheduler.allowed-failures": allowed_failures,
+                        "distributed.nanny.pre-spawn-environ": environ,
+                    }
+                )
+            )
             cluster = stack.enter_context(
                 LocalCluster(
                     n_workers=n,
                     threads_per_worker=1,
                     processes=True,
-                    dashboard_address=None,
+                    dashboard_address=":0",  # any free port: never a clash with a running Dask
                     silence_logs=logging.ERROR,
                 )
             )
