@@ -325,3 +325,23 @@ def test_run_study_gives_the_same_rows_on_any_executor(small_box):
     broken = run_study([small_box, "dexnet:no_such_object"], settings)
     assert key(broken.rows) == key(serial.rows)  # the bad object's batches are reported, not lost
     assert len(broken.failed_batches) == 2 and all("no_such_object" in m for m in broken.failed_batches)
+
+
+def test_resume_refuses_a_journal_of_a_mesh_edited_since(tmp_path, capsys):
+    # The same path, other contents: another study (resuming would mix two objects' rows).
+    from pivotplan.cli.main import main
+    from pivotplan.objects.primitives import primitive
+    from pivotplan.study.journal import JOURNAL_NAME
+
+    mesh = tmp_path / "part.stl"
+    primitive("box", 0.05).export(mesh)
+    out = tmp_path / "bench"
+    args = ["bench", str(mesh), "--no-normalize", "--n", "2", "--tilts", "60", "--sim-per-batch", "0"]
+    args += ["--no-progress", "--workers", "1", "--out-dir", str(out)]
+    assert main(args) == 0
+    primitive("l-bracket", 0.05).export(mesh)
+    before = (out / JOURNAL_NAME).read_bytes()
+    assert main([*args, "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "another study" in err and "meshes" in err
+    assert (out / JOURNAL_NAME).read_bytes() == before

@@ -48,6 +48,7 @@ def cmd_bench(args) -> int:
     from tqdm import tqdm
 
     from ..model.cache import default_cache_dir
+    from ..objects.catalogue import resolve_object
     from ..study.journal import JOURNAL_NAME, StudyJournal, study_fingerprint
     from ..study.run import object_label, run_study, summarize
 
@@ -70,9 +71,9 @@ def cmd_bench(args) -> int:
         dask = stack.enter_context(cluster) if cluster is not None else None
         _prepare_models(args, specs, settings, cache, dask)
         # Opened once the objects are known good: a mistyped object does not replace a journal.
-        journal = stack.enter_context(
-            StudyJournal(out_dir / JOURNAL_NAME, study_fingerprint(specs, settings), resume=args.resume)
-        )
+        meshes = {s: resolve_object(s).sha256 for s in specs}  # a mesh edited in place: another study
+        fingerprint = study_fingerprint(specs, settings, meshes)
+        journal = stack.enter_context(StudyJournal(out_dir / JOURNAL_NAME, fingerprint, resume=args.resume))
         if args.resume:
             total = len(specs) * len(settings.tilts)
             print(

@@ -44,8 +44,17 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def study_fingerprint(specs: list[str], settings: StudySettings) -> dict:
-    """What makes two runs the same study: the objects as given, every setting, the version.
+def study_fingerprint(
+    specs: list[str], settings: StudySettings, meshes: dict[str, str] | None = None
+) -> dict:
+    """What makes two runs the same study: the objects as given, every setting, the version,
+    and the mesh files' contents.
+
+    Parameters
+    ----------
+    meshes : dict of str to str, optional
+        Each object's mesh SHA-256 (``ObjectSource.sha256``): a mesh edited in place
+        between two runs makes them different studies.
 
     Returns
     -------
@@ -53,7 +62,8 @@ def study_fingerprint(specs: list[str], settings: StudySettings) -> dict:
         JSON-ready; two runs with equal fingerprints give the same rows.
     """
     fields = dataclasses.asdict(settings)  # the planner's settings too, nested
-    return _jsonable({"pivotplan": __version__, "objects": list(specs), **fields})
+    extra = {"meshes": {s: meshes[s] for s in specs}} if meshes is not None else {}
+    return _jsonable({"pivotplan": __version__, "objects": list(specs), **fields, **extra})
 
 
 def _differences(old: dict, new: dict) -> list[str]:
@@ -116,7 +126,7 @@ class StudyJournal:
     Raises
     ------
     SettingsError
-        When resuming a journal of another study (other objects, settings or version), or
+        When resuming a journal of another study (other objects, meshes, settings or version), or
         one that is not a study journal.
     """
 
