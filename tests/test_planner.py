@@ -302,3 +302,48 @@ def test_pivots_keep_the_contact_away_from_under_the_axis():
     assert len(plans) >= 5
     assert plans[0].settings["lever_margin"] == pytest.approx(0.02 * D)
     assert _pivot_levers(plans, m.mesh.vertices, com)[:, 0].min() >= 0.0199 * D
+
+
+def _start_refusal_by_numpy(ctx, gf, R_s, G_s, lim):
+    """The start test as the planner made it in Python (onegrasp.held_ok and free_at)."""
+    from pivotplan.planning.onegrasp import held_ok
+
+    t_ok, c_ok, w_ok = held_ok(ctx, gf, R_s[None], G_s[None], lim)
+    if not bool(gf.free_at(np.degrees(gf.angle(R_s.T @ G_s)))):
+        return "the start gripper angle collides with the object"
+    if not (t_ok[0] and c_ok[0] and w_ok[0]):
+        why = "tilt limit" if not t_ok[0] else ("table" if not c_ok[0] else "workspace height")
+        return f"the start state violates the {why}"
+    return None
+
+
+def test_the_compiled_start_test_refuses_as_held_ok_does(box_model):
+    # Every gripper angle of a few grasps on a resting box, with the default limits, a
+    # table clearance no state meets, and a workspace too low: the compiled search refuses
+    # the start for the reason the numpy test gives, and only then.
+    import dataclasses
+
+    from pivotplan.geometry.rotations import matrix_from_quaternion
+    from pivotplan.planning.pivoting import plan_pivoting
+    from pivotplan.planning.planner import PlanningContext
+
+    ctx = PlanningContext(box_model)
+    R_s = matrix_from_quaternion(box_model.placements[0].quat_wxyz)
+    R_f = matrix_from_quaternion(box_model.placements[-1].quat_wxyz)
+    base = ctx.limits(40.0)
+    variants = [base, dataclasses.replace(base, table_clearance=1.0), dataclasses.replace(base, z_max=0.0)]
+    seen = set()
+    for lim in variants:
+        for g in range(0, len(box_model.grasps), max(1, len(box_model.grasps) // 6)):
+            gf = ctx.grasp_frame(g)
+            for k in range(0, 360, 7):
+                G_s = R_s @ gf.rotation_at(np.radians(k + 0.25))
+                want = _start_refusal_by_numpy(ctx, gf, R_s, G_s, lim)
+                got = plan_pivoting(ctx, gf, R_s, G_s, R_f, R_f @ gf.rotation_at(0.0), lim)
+                if want is not None:
+                    assert got.motion is None and got.reason == want and got.level == "start", (g, k)
+                else:
+                    assert got.level != "start", (g, k, got.reason)
+                seen.add(want)
+    assert {"the start gripper angle collides with the object", None} <= seen
+    assert {f"the start state violates the {w}" for w in ("tilt limit", "table", "workspace height")} <= seen

@@ -111,7 +111,7 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
 
 def _compile() -> None:
     """Call every kernel once on tiny inputs of the planner's argument types."""
-    from ._gridsearch import backtrack, grid_rows, path_motion, search_both
+    from ._gridsearch import backtrack, grid_rows, one_grasp_search, search_both
     from ._positions import held_motion, quaternions_from_matrices, table_positions
 
     eye = np.eye(3)
@@ -147,11 +147,15 @@ def _compile() -> None:
             lim,
             start,
         )
+    none = np.zeros(0, dtype=np.int64)
     pre, post = np.zeros((2, 3)), np.zeros((2, 3))
     table = (pre, post, np.zeros((2, 3), dtype=bool), np.zeros(2, dtype=bool))
     backtrack(0, 0, 1, *table)  # the tests' and _backtrack_cells' entry
-    for F, G in ((eye, eye), (np.zeros((0, 3)), np.zeros((0, 3)))):
-        path_motion(0, 0, 1, *table, 0, 0.0, v3, eye, eye, eye, F, G, 0.1)
+    grasp = (v3, v3, v3, np.zeros(3), np.zeros((1, 3)), np.ones(360, dtype=bool))
+    obj = (np.zeros((1, 3)), np.zeros((1, 2), dtype=np.int64), np.zeros(3), none, none, np.zeros((1, 3)))
+    states = (v3, v3, v3, 1.0, eye, eye, eye, eye, eye, 0.0, 0.0)
+    limits = (0.5, 0.9, 0.0, -1.0, 1.0, 0.0, True, 0.0, 0.0, 0.0, 0.0, np.inf, 0.0, 0.1, 0.2, 0.1)
+    one_grasp_search(grasp, obj, states, (np.zeros(0, dtype=bool),) * 2, limits, 2, 0.1, 1e-9)
     grid_rows(v3, eye, np.zeros((1, 3)), 0.5)
     held_motion(np.stack([eye, eye]), np.zeros((2, 3)), False)
     quaternions_from_matrices(np.stack([eye, eye]))

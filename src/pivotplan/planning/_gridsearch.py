@@ -1413,3 +1413,201 @@ def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, g
         best_goal,
     )
     return best, reached, code2, any_stable
+
+
+@njit(cache=True)
+def _lookup(table, frac):
+    """``pivoting._lookup``: a per-degree table (360,) read at angles ``k + frac``, both
+    neighbours must hold (a new array)."""
+    out = table.copy()
+    if abs(frac) < 1e-6:
+        return out
+    for k in range(360):
+        after = table[(k + 1) % 360]
+        out[k] = after if abs(frac - 1.0) < 1e-6 else (table[k] and after)
+    return out
+
+
+@njit(cache=True)
+def _free_at(free, theta):
+    """``GraspFrame.free_at`` at one angle (degrees): within 1e-6 of a whole degree that
+    degree, else both neighbours."""
+    t = theta % 360.0
+    r = np.rint(t)
+    if abs(t - r) < 1e-6:
+        return free[int(r) % 360]
+    return free[int(math.floor(t)) % 360] and free[int(math.ceil(t)) % 360]
+
+
+@njit(cache=True)
+def one_grasp_search(grasp, obj, states, tables, lim, J, step, clear_of_edges):
+    """The pivoting one-grasp planner's middle level in one call: the start state's test,
+    the grid's rows, its tables, :func:`search_both` and the path's motion
+    (:func:`path_motion`), as ``pivoting.plan_pivoting`` lays them out.
+
+    Parameters
+    ----------
+    grasp : tuple
+        ``(x_obj, ref, side, center (3,), corners (24, 3), free (360,) bool)``, object
+        frame (gripper frame for the corners).
+    obj : tuple
+        ``(P_hat (k, 3), edges (e, 2), com (3,), adj_ptr, adj_idx, hull (m, 3))``: the
+        simplified hull, its edges and adjacency, the centre of mass, the real hull.
+    states : tuple
+        ``(n (3,), plane_x, plane_y (3,), plane_s, R_s, G_s, R_f, F_f, G_f (3, 3),
+        theta_s, theta_f)``: the grasp axis and pivot plane in the world, the start and
+        goal, their relative angles (degrees); ``G_f`` (0, 3) with a goal table.
+    tables : tuple
+        ``(start_table, goal_table)`` (360,) bool, or (0,) when the end is a pose.
+    lim : tuple
+        ``(tilt, cos_tilt, clearance, z_min, z_max, hausdorff, robust, com_margin,
+        grasp_margin, lever_margin, tie, max_force, dz, max_turn, max_swing,
+        min_gravity_share)`` (radians, metres, object weights).
+    J : int
+        Columns of the grid are ``0 .. J`` degrees of object turn.
+    step : float
+        Stage 2's roll step, radians.
+    clear_of_edges : float
+        ``pivoting._CLEAR_OF_EDGES``.
+
+    Returns
+    -------
+    code : int
+        0 a path; 1 the start gripper angle collides, 2/3/4 the start state violates the
+        tilt limit / the table / the workspace height; 5 no gripper angle within the
+        tilt limit; 6 no path on the grid.
+    R_obj, R_grp : (n, 3, 3) float
+    rolls : (n,) bool
+    rotation : float
+        Gripper rotation, degrees.
+    reached, code2 : int
+        As :func:`search_both` (for the reason when there is no path).
+    any_stable : bool
+    gravity_ok : bool
+    """
+    x_obj, ref, side, center, corners, free = grasp
+    P_hat, edges, com, adj_ptr, adj_idx, hull = obj
+    n, plane_x, plane_y, plane_s, R_s, G_s, R_f, F_f, G_f, theta_s, theta_f = states
+    start_table, goal_table = tables
+    (
+        tilt,
+        cos_tilt,
+        clearance,
+        z_min,
+        z_max,
+        hausdorff,
+        robust,
+        com_margin,
+        grasp_margin,
+        lever_margin,
+        tie,
+        max_force,
+        dz,
+        max_turn,
+        max_swing,
+        min_gravity_share,
+    ) = lim
+    none3 = np.empty((0, 3, 3))
+    nobool = np.zeros(0, dtype=np.bool_)
+    goal_set = goal_table.shape[0] > 0
+    gravity_ok = plane_s >= min_gravity_share
+    if start_table.shape[0] == 0:  # the start itself must be held (onegrasp.held_ok)
+        if not _free_at(free, theta_s):
+            return 1, none3, none3, nobool, 0.0, 0, 0, False, gravity_ok
+        tilt_ok = math.acos(min(1.0, max(-1.0, -G_s[2, 2]))) <= tilt + 1e-9
+        low_obj = _INF
+        for v in range(hull.shape[0]):
+            low_obj = min(low_obj, R_s[2, 0] * hull[v, 0] + R_s[2, 1] * hull[v, 1] + R_s[2, 2] * hull[v, 2])
+        h = R_s[2, 0] * center[0] + R_s[2, 1] * center[1] + R_s[2, 2] * center[2] - low_obj
+        low = _INF
+        for q in range(corners.shape[0]):
+            low = min(low, G_s[2, 0] * corners[q, 0] + G_s[2, 1] * corners[q, 1] + G_s[2, 2] * corners[q, 2])
+        if not tilt_ok:
+            return 2, none3, none3, nobool, 0.0, 0, 0, False, gravity_ok
+        if not h + low >= clearance - 1e-12:
+            return 3, none3, none3, nobool, 0.0, 0, 0, False, gravity_ok
+        if not (h >= z_min - 1e-12 and h <= z_max + 1e-12):
+            return 4, none3, none3, nobool, 0.0, 0, 0, False, gravity_ok
+    lo, band, low_off = grid_rows(n, G_s, corners, tilt)
+    if lo < 0:
+        return 5, none3, none3, nobool, 0.0, 0, 0, False, gravity_ok
+    nr = band.shape[0]
+    i0 = 180 - lo
+    delta = theta_f - theta_s
+    exact_goal = abs(delta - np.rint(delta)) < 1e-6
+    # The relative angle of cell (j, i) is theta_s + (i - i0) - d j: one lookup table
+    # per grasp, indexed by the floor of that angle, serves the whole grid.
+    base = int(math.floor(theta_s))
+    frac = theta_s - base
+    if frac == 0.0:
+        free_table = free.copy()
+    elif abs(frac - 1e-6) > clear_of_edges and abs(1.0 - frac - 1e-6) > clear_of_edges:
+        free_table = _lookup(free, frac)
+    else:  # within a hair of free_at's 1e-6 rule: its own arithmetic, angle by angle
+        free_table = np.empty(360, dtype=np.bool_)
+        for k in range(360):
+            free_table[k] = _free_at(free, k + frac)
+    sources = np.empty(nr, dtype=np.bool_)
+    if start_table.shape[0] > 0:
+        start_lookup = _lookup(start_table, frac)
+        for i in range(nr):
+            sources[i] = start_lookup[(base + lo - 180 + i) % 360]
+    else:
+        for i in range(nr):
+            sources[i] = lo - 180 + i == 0
+    goal_lookup = _lookup(goal_table, frac) if goal_set else np.zeros(360, dtype=np.bool_)
+    dz_plane = dz / plane_s if plane_s > 0 else _INF
+    F_use = F_f if not goal_set else np.eye(3)
+    geom = (
+        x_obj,
+        ref,
+        side,
+        corners,
+        center,
+        P_hat,
+        edges,
+        com,
+        n,
+        plane_x,
+        plane_y,
+        R_s,
+        R_f,
+        F_use,
+        adj_ptr,
+        adj_idx,
+    )
+    glim = (
+        cos_tilt,
+        clearance,
+        z_min,
+        z_max,
+        hausdorff,
+        robust,
+        gravity_ok,
+        com_margin,
+        grasp_margin,
+        lever_margin,
+        tie,
+        max_force,
+        dz_plane,
+        max_turn,
+        max_swing,
+    )
+    start = (0, delta, exact_goal, theta_s, step, _INF, i0, base, lo)
+    best, reached, code2, any_stable = search_both(
+        sources, band, low_off, free_table, goal_lookup, goal_set, J + 1, geom, glim, start
+    )
+    _, d, j, r, goal_psi, pre, post, feasible, stable, R_goal = best
+    if d == 0:
+        return 6, none3, none3, nobool, 0.0, reached, code2, any_stable, gravity_ok
+    # A goal placement: turned to the yaw this path rolls to, released at the relative
+    # angle the path ends with (path_motion's empty F_f); no final gripper then.
+    R_end = R_goal if goal_set else R_f
+    F_end = np.empty((0, 3)) if goal_set else F_f
+    G_end = np.empty((0, 3)) if goal_set else G_f
+    R_obj, R_grp, rolls, rotation, ok = path_motion(
+        j, r, d, pre, post, feasible, stable, i0, goal_psi, n, R_s, G_s, R_end, F_end, G_end, step
+    )
+    if not ok:  # an inconsistent cost table (a bug): said by the caller
+        return -1, none3, none3, nobool, 0.0, reached, code2, any_stable, gravity_ok
+    return 0, R_obj, R_grp, rolls, rotation, reached, code2, any_stable, gravity_ok

@@ -62,6 +62,14 @@ class PlanningContext:
         self.simplified_edges = hull_edges(np.asarray(model.hull.simplified_faces)).astype(np.int64)
         self.simplified_adjacency = _adjacency(len(self.simplified_vertices), self.simplified_edges)
         self.com = np.array(model.mesh.com, dtype=float)
+        # The object as _gridsearch.one_grasp_search takes it.
+        self.kernel_object = (
+            self.simplified_vertices,
+            self.simplified_edges,
+            self.com,
+            *self.simplified_adjacency,
+            self.hull_vertices,
+        )
         self.diagonal = model.mesh.diagonal
         D = self.diagonal
         self.workspace_min = np.array(s.workspace_min if s.workspace_min is not None else (-D, -D, 0.0))

@@ -80,6 +80,13 @@ class GraspFrame:
         x, r, s, c = (np.array(v, dtype=float) for v in (self.x_obj, self.reference, self.side, self.center))
         return x, r, s, c
 
+    @functools.cached_property
+    def kernel_grasp(self) -> tuple:
+        """The grasp as ``_gridsearch.one_grasp_search`` takes it, made once:
+        ``(x_obj, reference, side, center, corners, free)``, writable copies."""
+        x, r, s, c = self.kernel_vectors
+        return x, r, s, c, np.array(self.corners, dtype=float), np.array(self.free, dtype=bool)
+
     def rotation(self, theta: np.ndarray) -> np.ndarray:
         """Gripper-to-object rotations at relative angles ``theta`` (radians), ``(n, 3, 3)``."""
         t = np.atleast_1d(np.asarray(theta, dtype=float))[:, None]
@@ -164,6 +171,31 @@ class Limits:
     min_gravity_share: float
     max_turn_deg: int
     contact_tie: float = 0.0  # metres: points this close to the lowest also touch
+
+    @functools.cached_property
+    def kernel_limits(self) -> tuple:
+        """The limits as ``_gridsearch.one_grasp_search`` takes them, made once (radians,
+        metres): the axis height is off by the arm's height error plus the grasp's
+        position error on the object; the largest turn that may absorb it at a pivot's
+        end, and the largest while it goes on."""
+        return (
+            float(self.tilt),
+            float(np.cos(self.tilt)),
+            float(self.table_clearance),
+            float(self.z_min),
+            float(self.z_max),
+            float(self.hausdorff),
+            bool(self.robust),
+            float(self.com_margin),
+            float(self.grasp_margin),
+            float(self.lever_margin),
+            float(self.contact_tie),
+            float(self.max_normal_force),
+            float(self.height_error) + float(self.grasp_margin),
+            float(np.radians(self.pivot_error_deg)),
+            float(np.radians(max(self.pivot_swing_deg, self.pivot_error_deg))),
+            float(self.min_gravity_share),
+        )
 
 
 def tilt_of(R_grp: np.ndarray) -> np.ndarray:
