@@ -97,6 +97,7 @@ class PlanningContext:
         self._components: dict = {}
         self._grasp_index: dict | None = None
         self._min_usable_tilt: np.ndarray | None = None
+        self._placement_R: list[np.ndarray] | None = None
         self.reach = (
             ArmReach(s.robot, s.robot_base, model.gripper.flange_to_gripper())
             if s.robot is not None
@@ -210,6 +211,14 @@ class PlanningContext:
         )
         self._adhoc.append(gf)
         return gf
+
+    def placement_rotation(self, v: int) -> np.ndarray:
+        """Placement ``v``'s object-to-world rotation ``(3, 3)``, made once and shared: do
+        not write to it (writable all the same, as the compiled kernels are typed on
+        writable arrays)."""
+        if self._placement_R is None:
+            self._placement_R = [matrix_from_quaternion(p.quat_wxyz) for p in self.model.placements]
+        return self._placement_R[v]
 
     def usable_tilt(self, gf: GraspFrame, v: int) -> np.ndarray:
         """Tilt (radians) of grasp ``gf`` at placement ``v`` per gripper angle, inf where unusable."""

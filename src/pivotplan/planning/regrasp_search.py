@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.rotations import matrix_from_quaternion
 from ._gridsearch import yaw_towards
 from .cartesian import place_carry, place_on_table
 from .onegrasp import GraspFrame, Limits, OneGraspResult
@@ -187,8 +186,7 @@ class RegraspSearch:
         R_b: np.ndarray | None = None
         tilt_b: np.ndarray | None = None
         if b != self.FINAL:
-            placed = matrix_from_quaternion(self.model.placements[b].quat_wxyz)
-            R_b = yaw_towards(placed, np.ascontiguousarray(R_s))
+            R_b = yaw_towards(ctx.placement_rotation(b), np.ascontiguousarray(R_s))
             tilt_b = ctx.usable_tilt(gf, b)
         if self.planner == "pick_and_place":
             return self._pick_and_place_pairs(a, b, gf, st, R_b, tilt_b)
