@@ -23,10 +23,10 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
             # Two free waypoints: the gripper backs off the grasp it leaves, along its
             # approach axis, and comes in to the next one; the object rests.
             prev = segments[k - 1]
-            G = np.stack([prev.R_grp[-1], seg.R_grp[0]])
-            p = np.stack([prev.grp_pos[-1], seg.grp_pos[0]])
-            R_obj.append(np.stack([prev.R_obj[-1]] * 2))
-            obj_pos.append(np.stack([prev.obj_pos[-1]] * 2))
+            G = np.concatenate([prev.R_grp[-1:], seg.R_grp[:1]])
+            p = np.concatenate([prev.grp_pos[-1:], seg.grp_pos[:1]])
+            R_obj.append(prev.R_obj[[-1, -1]])
+            obj_pos.append(prev.obj_pos[[-1, -1]])
             R_grp.append(G)
             grp_pos.append(p - retreat * G[:, :, 2])
             modes += ["free", "free"]

@@ -46,6 +46,7 @@ def place_on_table(
     robust: bool,
     slide_step: float,
     tie: float = 0.0,
+    pivot: np.ndarray | None = None,
 ) -> Placed:
     """Object and gripper positions for pivot/roll states resting on the table.
 
@@ -63,6 +64,8 @@ def place_on_table(
         Largest gripper move towards the workspace centre per sliding state, metres.
     tie : float
         Height band within which points count as touching the table, metres.
+    pivot : (n,) bool, optional
+        ``modes[k] == "pivot"``, when the caller has it.
     """
     from ._positions import table_positions  # compiled
 
@@ -71,7 +74,7 @@ def place_on_table(
     # checker also sees on the table. The stability tests use the wide ``tie``.
     # pivot[k]: the motion from state k - 1 to k may slide, judged (Theorem 2, robustly)
     # at the state it starts from.
-    pivot = np.array(modes, dtype=object) == "pivot"
+    pivot = np.array(modes, dtype=object) == "pivot" if pivot is None else np.array(pivot, dtype=bool)
     pivot[0] = False
     mu_lo, mu_hi = _friction_interval(friction)
     hull_ptr, hull_idx = ctx.hull_adjacency

@@ -138,6 +138,7 @@ class Motion:
     R_obj: np.ndarray  # (n, 3, 3) object-to-world
     R_grp: np.ndarray  # (n, 3, 3) gripper-to-world
     modes: tuple[str, ...]
+    pivot: np.ndarray | None = None  # (n,) bool: modes[k] == "pivot", when the planner has it
 
 
 @dataclass(frozen=True, eq=False)

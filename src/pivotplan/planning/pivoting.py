@@ -97,7 +97,7 @@ def plan_pivoting(
     )
     if code == 0:
         modes = tuple([_ROLL if x else _PIVOT for x in rolls.tolist()])
-        return OneGraspResult(Motion(R_obj, R_grp, modes), gripper_rotation_deg=float(rotation))
+        return OneGraspResult(Motion(R_obj, R_grp, modes, ~rolls), gripper_rotation_deg=float(rotation))
     if code == 6:
         return _no_path(reached, code2, any_stable, gravity_ok, theta_f - theta_s, goal_table)
     if code in _REFUSALS:

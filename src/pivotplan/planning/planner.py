@@ -74,8 +74,9 @@ def plan(
         return finish(PlanStatus.INFEASIBLE, _why_infeasible(search, {}, tilt_deg))
     removed: set[tuple[int, int]] = set()
     n_nodes = search.FINAL + 1
+    edges = sorted(adjacency)
     while not search.exhausted:
-        path = shortest_path(adjacency, removed, search.INIT, search.FINAL, n_nodes)
+        path = shortest_path(adjacency, removed, search.INIT, search.FINAL, n_nodes, edges)
         if path is None:
             break
         segments, failed_edge = search.plan_path(path, adjacency)

@@ -80,10 +80,13 @@ class _EdgeStart:
     R_grip2world: np.ndarray | None = None  # the held gripper's rotation, at the problem's start only
 
 
-def shortest_path(adjacency: dict, removed: set, start: int, goal: int, n: int) -> list[int] | None:
-    """Fewest-edge path (breadth-first, deterministic order) between nodes ``0..n-1``."""
+def shortest_path(
+    adjacency: dict, removed: set, start: int, goal: int, n: int, edges: list | None = None
+) -> list[int] | None:
+    """Fewest-edge path (breadth-first, deterministic order) between nodes ``0..n-1``;
+    ``edges``: ``sorted(adjacency)``, when the caller keeps it across searches."""
     nbr: dict[int, list[int]] = {k: [] for k in range(n)}
-    for a, b in sorted(adjacency):
+    for a, b in sorted(adjacency) if edges is None else edges:
         if (a, b) in removed:
             continue
         nbr[a].append(b)
@@ -280,6 +283,7 @@ class RegraspSearch:
             robust=lim.robust,
             slide_step=ctx.slide_step,
             tie=lim.contact_tie,
+            pivot=m.pivot,
         )
         if placed.reason:
             return placed.reason
