@@ -639,18 +639,12 @@ def _release_code(
 
 
 @njit(cache=True)
-def _push(pending, n, j, r, total, value):
-    """Append a goal candidate (column, row, total cost, its angle) to ``pending`` (m, 4),
-    grown by doubling; returns the array and the new count."""
-    if n == pending.shape[0]:
-        grown = np.empty((2 * n, 4))
-        grown[:n] = pending
-        pending = grown
-    pending[n, 0] = j
-    pending[n, 1] = r
-    pending[n, 2] = total
-    pending[n, 3] = value
-    return pending, n + 1
+def _grown(pending):
+    """``pending`` (m, 4), the goal candidates set aside (column, row, total cost, angle),
+    in an array twice its size."""
+    grown = np.empty((2 * pending.shape[0], 4))
+    grown[: pending.shape[0]] = pending
+    return grown
 
 
 @njit(cache=True)
@@ -664,16 +658,24 @@ def _settle(pending, n_pending, best, goal_set, R_col, R_f, F_f, known, step, ro
 
     Returns (best, j, r, goal_psi, R_goal): j = -1 when none beat ``best``.
     """
-    order = np.argsort(pending[:n_pending, 2], kind="mergesort")
     col = -1
     R_t = np.eye(3)
     axis_t = np.zeros(3)
     angle_t = 0.0
     n_t = 1
-    for q in order:
-        total = pending[q, 2]
-        if total >= best:
+    done = np.zeros(n_pending, dtype=np.bool_)
+    while True:
+        # The next candidate in the order of a stable sort by cost, found by a scan: a
+        # settle usually ends at its first or second candidate, so no sort of them all.
+        q = -1
+        total = best
+        for p in range(n_pending):
+            if not done[p] and pending[p, 2] < total:
+                total = pending[p, 2]
+                q = p
+        if q < 0:  # none left below best
             break
+        done[q] = True
         j = int(pending[q, 0])
         r = int(pending[q, 1])
         if not goal_set:
@@ -1026,7 +1028,13 @@ def grid_search(cells, geom, lim, start):
                 continue
             reached += 1
             if j_goal >= 0:  # a path is known: better ones are checked at the end
-                pending, n_pending = _push(pending, n_pending, j, r, total0 + roll0, g)
+                if n_pending == pending.shape[0]:
+                    pending = _grown(pending)
+                pending[n_pending, 0] = j
+                pending[n_pending, 1] = r
+                pending[n_pending, 2] = total0 + roll0
+                pending[n_pending, 3] = g
+                n_pending += 1
                 continue
             code, angle = rolling_feasible(R_col[j], R_f, F_f, *roll_args)
             if code != 0:
@@ -1067,7 +1075,13 @@ def grid_search(cells, geom, lim, start):
                     if pivot_end_ok or ((j == 0 or not stable[j - 1]) and pre[j, i] == c[i]):
                         reached += 1
                         theta = theta0 + (i - row0) - d * j
-                        pending, n_pending = _push(pending, n_pending, j, i, c[i] + roll_t, theta)
+                        if n_pending == pending.shape[0]:
+                            pending = _grown(pending)
+                        pending[n_pending, 0] = j
+                        pending[n_pending, 1] = i
+                        pending[n_pending, 2] = c[i] + roll_t
+                        pending[n_pending, 3] = theta
+                        n_pending += 1
             continue
         for i in range(nr):
             tried[i] = False
