@@ -29,8 +29,7 @@ from scipy.sparse import coo_array
 from scipy.sparse.csgraph import dijkstra
 
 from pivotplan.planning._gridrecords import GraspGeometry, GridCells, GridLimits, GridStart
-from pivotplan.planning._gridsearch import grid_search
-from pivotplan.planning.pivoting import _backtrack
+from pivotplan.planning._gridsearch import backtrack, grid_search
 
 from .conftest import random_rotation
 
@@ -175,7 +174,9 @@ def _check_against_reference(g: dict):
     assert (j_goal, r_goal) in totals and totals[(j_goal, r_goal)] == pytest.approx(want, abs=1e-6)
     # ... and the path read back from the cost tables is a path of the lattice that
     # starts at a source and costs what the table says.
-    path = _backtrack(j_goal, r_goal, g["d"], pre, post, cells.feasible, cells.stable)
+    path = [
+        tuple(c) for c in backtrack(j_goal, r_goal, g["d"], pre, post, cells.feasible, cells.stable).tolist()
+    ]
     assert path[0][0] == 0 and g["sources"][path[0][1]] and path[-1] == (j_goal, r_goal)
     steps = [_moves(*a, *b, g["d"], feasible, stable) for a, b in itertools.pairwise(path)]
     assert None not in steps, (path, steps)
@@ -343,11 +344,12 @@ def test_grid_rows_screen_keeps_the_exact_band():
 
 
 def test_the_start_angles_table_by_lookup_is_free_ats_at_every_degree():
-    # _search_grid reads the collision-free table at k + frac by _lookup (whole tables)
+    # The search reads the collision-free table at k + frac by _lookup (whole tables)
     # wherever that agrees with GraspFrame.free_at's 1e-6 rule: fractions just off a whole
     # degree either way (the start angles of placements), in between, and near 1e-6.
+    from pivotplan.planning._gridsearch import _lookup
     from pivotplan.planning.onegrasp import GraspFrame
-    from pivotplan.planning.pivoting import _CLEAR_OF_EDGES, _lookup
+    from pivotplan.planning.pivoting import _CLEAR_OF_EDGES
 
     rng = np.random.default_rng(4)
     free = rng.random(360) < 0.6

@@ -150,7 +150,7 @@ def _compile() -> None:
     none = np.zeros(0, dtype=np.int64)
     pre, post = np.zeros((2, 3)), np.zeros((2, 3))
     table = (pre, post, np.zeros((2, 3), dtype=bool), np.zeros(2, dtype=bool))
-    backtrack(0, 0, 1, *table)  # the tests' and _backtrack_cells' entry
+    backtrack(0, 0, 1, *table)  # called alone by the tests
     grasp = (v3, v3, v3, np.zeros(3), np.zeros((1, 3)), np.ones(360, dtype=bool))
     obj = (np.zeros((1, 3)), np.zeros((1, 2), dtype=np.int64), np.zeros(3), none, none, np.zeros((1, 3)))
     states = (v3, v3, v3, 1.0, eye, eye, eye, eye, eye, 0.0, 0.0)

@@ -19,7 +19,7 @@ _DEG = np.pi / 180.0
 #: A start angle's fraction of a degree this far from 1e-6 and from 1 - 1e-6 reads the
 #: collision-free table as ``GraspFrame.free_at`` does at every ``k + frac`` (free_at
 #: takes an angle within 1e-6 of a whole degree as that degree, else both neighbours;
-#: ``k + frac`` is exact to about 1e-13 for k < 360): by ``_lookup``, whole tables.
+#: ``k + frac`` is exact to about 1e-13 for k < 360): by ``_gridsearch._lookup``, whole tables.
 _CLEAR_OF_EDGES = 1e-9
 
 
@@ -177,27 +177,3 @@ def exact_goal_reached(delta: float, goal_table) -> bool:
     if goal_table is not None:
         return True  # any usable release angle will do, including the current one
     return abs((delta + 180.0) % 360.0 - 180.0) < 1e-6
-
-
-def _lookup(table: np.ndarray, frac: float) -> np.ndarray:
-    """A per-degree table read at angles ``k + frac``: both neighbours must hold."""
-    t = np.asarray(table, dtype=bool)
-    if abs(frac) < 1e-6:
-        return t.copy()
-    after = np.concatenate((t[1:], t[:1]))  # entry k + 1
-    return after if abs(frac - 1.0) < 1e-6 else t & after
-
-
-def _backtrack_cells(j, i, d, pre, post, feasible, stable) -> np.ndarray:
-    """The path's cells ``(m, 2)``, walked back through the cost tables to a start cell."""
-    from ._gridsearch import backtrack
-
-    cells = backtrack(int(j), int(i), int(d), pre, post, feasible, stable)
-    if len(cells) == 0:  # pragma: no cover - a broken table
-        raise RuntimeError("gripper rotation path reconstruction failed: inconsistent cost table")
-    return cells
-
-
-def _backtrack(j, i, d, pre, post, feasible, stable) -> list[tuple[int, int]]:
-    """:func:`_backtrack_cells` as a list of ``(column, row)``."""
-    return [(int(a), int(b)) for a, b in _backtrack_cells(j, i, d, pre, post, feasible, stable)]
