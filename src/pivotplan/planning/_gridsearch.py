@@ -701,7 +701,7 @@ def grid_search(cells, geom, lim, start):
     """Least-gripper-rotation path on the grid, one direction of object rotation.
 
     The grid's columns (``R_col``, ``stable``, ``feasible``, ``goal_cells``) are
-    filled on demand as the search reaches them (see :func:`_fill_column`), so a
+    filled on demand as the search reaches them (see :func:`_fill_columns`), so a
     search that ends early computes only what it visited.
 
     Parameters
