@@ -98,7 +98,7 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
     planning times exclude it (one signature each: the single goal and the goal set).
 
     ``notice`` is called once if this takes more than a second, which happens when numba
-    compiles the kernels (a fresh install, about 10-15 s; later runs load them from numba's
+    compiles the kernels (a fresh install, about 40 s; later runs load them from numba's
     cache in well under a second): the command line says so instead of going silent.
     """
     global _WARM
@@ -110,56 +110,22 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
 
 
 def _compile() -> None:
-    """Call every kernel once on tiny inputs of the planner's argument types."""
-    from ._gridsearch import backtrack, grid_rows, one_grasp_search, search_both
+    """Call every kernel the planner calls from Python once, on tiny inputs of its
+    argument types (the kernels they call are compiled with them)."""
+    from ._gridsearch import one_grasp_search, yaw_towards
     from ._positions import held_motion, quaternions_from_matrices, table_positions
 
     eye = np.eye(3)
     v3 = np.array([1.0, 0.0, 0.0])
-    geom = GraspGeometry(
-        v3,
-        v3,
-        v3,
-        np.zeros((1, 3)),
-        np.zeros(3),
-        np.zeros((1, 3)),
-        np.zeros((1, 2), dtype=np.int64),
-        np.zeros(3),
-        v3,
-        v3,
-        v3,
-        eye,
-        eye,
-        eye,
-    )
-    lim = GridLimits(0.0, 0.0, -1.0, 1.0, 0.0, True, True, 0.0, 0.0, 0.0, 0.0, np.inf, 0.0, 0.1, 0.2)
-    start = GridStart(1, 0.0, True, 0.0, 0.1, np.inf, 1, 0, 179)
-    for goal_set in (False, True):
-        search_both(
-            np.ones(3, dtype=bool),
-            np.ones(3, dtype=bool),
-            np.zeros(3),
-            np.ones(360, dtype=bool),
-            np.zeros(360, dtype=bool),
-            goal_set,
-            2,
-            geom,
-            lim,
-            start,
-        )
     none = np.zeros(0, dtype=np.int64)
-    pre, post = np.zeros((2, 3)), np.zeros((2, 3))
-    table = (pre, post, np.zeros((2, 3), dtype=bool), np.zeros(2, dtype=bool))
-    backtrack(0, 0, 1, *table)  # called alone by the tests
     grasp = (v3, v3, v3, np.zeros(3), np.zeros((1, 3)), np.ones(360, dtype=bool))
     obj = (np.zeros((1, 3)), np.zeros((1, 2), dtype=np.int64), np.zeros(3), none, none, np.zeros((1, 3)))
     states = (v3, v3, v3, 1.0, eye, eye, eye, eye, eye, 0.0, 0.0)
     limits = (0.5, 0.9, 0.0, -1.0, 1.0, 0.0, True, 0.0, 0.0, 0.0, 0.0, np.inf, 0.0, 0.1, 0.2, 0.1)
     one_grasp_search(grasp, obj, states, (np.zeros(0, dtype=bool),) * 2, limits, 2, 0.1, 1e-9)
-    grid_rows(v3, eye, np.zeros((1, 3)), 0.5)
+    yaw_towards(eye, eye)
     held_motion(np.stack([eye, eye]), np.zeros((2, 3)), False)
     quaternions_from_matrices(np.stack([eye, eye]))
-    none = np.zeros(0, dtype=np.int64)
     two = np.stack([eye, eye])
     table_positions(
         two, np.ones(2, dtype=bool), np.zeros((1, 3)), 0.0, none, none, v3, v3, np.zeros((2, 3)),
