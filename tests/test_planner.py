@@ -347,3 +347,28 @@ def test_the_compiled_start_test_refuses_as_held_ok_does(box_model):
                 seen.add(want)
     assert {"the start gripper angle collides with the object", None} <= seen
     assert {f"the start state violates the {w}" for w in ("tilt limit", "table", "workspace height")} <= seen
+
+
+def test_the_air_paths_spin_is_the_per_step_rodrigues_turn():
+    # _air_path spins every step about its own approach axis in one batch; each step
+    # must be that step's own Rodrigues turn (as it was made one at a time), the path
+    # must run from G_s to G_f in steps of at most a degree plus the spin's share.
+    from pivotplan.geometry.rotations import matrix_from_axis_angle, matrix_from_quaternion
+    from pivotplan.planning.pick_and_place import _air_path
+
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        G_s, G_f = (matrix_from_quaternion(rng.normal(size=4)) for _ in range(2))
+        out = _air_path(G_s, G_f)
+        z_s, z_f = G_s[:, 2], G_f[:, 2]
+        alpha = np.arccos(np.clip(z_s @ z_f, -1, 1))
+        axis = np.cross(z_s, z_f) / np.linalg.norm(np.cross(z_s, z_f))
+        t = np.linspace(0.0, 1.0, len(out))
+        G = matrix_from_axis_angle(axis, t * alpha) @ G_s
+        spin = (matrix_from_axis_angle(axis, alpha) @ G_s).T @ G_f
+        gamma = np.arctan2(spin[1, 0], spin[0, 0])
+        for k in range(len(out) - 1):
+            want = matrix_from_axis_angle(G[k, :, 2], gamma * t[k]) @ G[k]
+            assert np.allclose(out[k], want, atol=1e-12)
+        assert np.allclose(out[0], G_s, atol=1e-12)
+        assert np.array_equal(out[-1], G_f)

@@ -75,9 +75,13 @@ def _air_path(G_s: np.ndarray, G_f: np.ndarray, *, step: float = _DEG) -> np.nda
     else:
         Ra = np.tile(np.eye(3), (n + 1, 1, 1))
     G = Ra @ G_s
-    z_t = G[:, :, 2]
-    out = np.empty_like(G)
-    for k in range(n + 1):
-        out[k] = matrix_from_axis_angle(z_t[k], gamma * t[k]) @ G[k]
+    # The spin about each step's own approach axis z_t (Rodrigues, all steps at once).
+    z_t = G[:, :, 2] / np.linalg.norm(G[:, :, 2], axis=1, keepdims=True)
+    K = np.zeros((n + 1, 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -z_t[:, 2], z_t[:, 1], -z_t[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = z_t[:, 2], -z_t[:, 1], z_t[:, 0]
+    a = (gamma * t)[:, None, None]
+    spin_k = np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
+    out = spin_k @ G
     out[-1] = G_f
     return out
