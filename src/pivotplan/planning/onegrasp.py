@@ -73,18 +73,12 @@ class GraspFrame:
         return d / np.linalg.norm(d)
 
     @functools.cached_property
-    def kernel_vectors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``x_obj``, ``reference``, ``side`` and ``center`` ``(3,)`` as writable float
-        copies, made once: the compiled kernels are typed on writable arrays (a cached
-        model's are read-only). The kernels only read them."""
-        x, r, s, c = (np.array(v, dtype=float) for v in (self.x_obj, self.reference, self.side, self.center))
-        return x, r, s, c
-
-    @functools.cached_property
     def kernel_grasp(self) -> tuple:
         """The grasp as ``_gridsearch.one_grasp_search`` takes it, made once:
-        ``(x_obj, reference, side, center, corners, free)``, writable copies."""
-        x, r, s, c = self.kernel_vectors
+        ``(x_obj, reference, side, center (3,), corners (24, 3), free (360,) bool)``,
+        writable copies (the compiled kernels are typed on writable arrays, a cached
+        model's are read-only; the kernels only read them)."""
+        x, r, s, c = (np.array(v, dtype=float) for v in (self.x_obj, self.reference, self.side, self.center))
         return x, r, s, c, np.array(self.corners, dtype=float), np.array(self.free, dtype=bool)
 
     def rotation(self, theta: np.ndarray) -> np.ndarray:
