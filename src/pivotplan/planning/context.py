@@ -234,7 +234,7 @@ class PlanningContext:
                 self._usable_tilts[key] = tilt
             return tilt
         p = self.model.placements[v]
-        R = matrix_from_quaternion(p.quat_wxyz)
+        R = self.placement_rotation(v)
         one = GraspSet(
             p1=gf.p1[None],
             p2=gf.p2[None],
