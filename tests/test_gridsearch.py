@@ -363,3 +363,46 @@ def test_the_start_angles_table_by_lookup_is_free_ats_at_every_degree():
             used += 1
             assert np.array_equal(_lookup(free, f), g.free_at(np.arange(360) + f)), f
     assert used > 700
+
+
+@pytest.mark.parametrize("goal_set", [False, True])
+def test_the_roll_floor_bounds_every_later_columns_roll(goal_set):
+    """``_roll_floor`` (the search's early stop) is at most the stage-2 roll the kernel
+    computes at every later column, in both directions, and tight: within 0.01 degree
+    of the least of them (goals on the path itself included, where the roll is 0)."""
+    from pivotplan.planning._gridsearch import (
+        _matmul3,
+        _rotate_axis_angle,
+        _roll_cosine,
+        _roll_floor,
+        _roll_to_yaw,
+        _rotation_angle,
+    )
+
+    rng = np.random.default_rng(7)
+    J1 = 361
+    R, Rj, M, R_t, axis_t = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.zeros(3)
+    for trial in range(40):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        R_s = random_rotation(rng)
+        R_f = random_rotation(rng)
+        if trial % 4 == 0:  # the goal lies on the path: column 37 of direction +1
+            _rotate_axis_angle(n, 37 * _DEG, R)
+            _matmul3(R, R_s, R_f)
+            if goal_set:
+                R_f = _rz(rng.uniform(-180, 180)) @ R_f
+        k0, rho, phi0 = _roll_cosine(n, R_s, R_f, goal_set)
+        for d in (1, -1):
+            roll = np.empty(J1)
+            for j in range(J1):
+                _rotate_axis_angle(n, d * j * _DEG, R)
+                _matmul3(R, R_s, Rj)
+                if goal_set:
+                    roll[j] = _roll_to_yaw(R_f, Rj, M, R_t, axis_t)
+                else:
+                    roll[j] = _rotation_angle(Rj, R_f)
+            later = np.minimum.accumulate(np.degrees(roll)[::-1])[::-1]
+            floor = np.array([_roll_floor(j, d, J1, k0, rho, phi0) for j in range(J1)])
+            assert np.all(floor <= later)
+            assert np.all(later - floor < 1e-2)

@@ -285,6 +285,58 @@ def _rotation_angle(R_a, R_b):
 
 
 @njit(cache=True)
+def _roll_cosine(n_axis, R_s, R_f, goal_set):
+    """The cosine of stage 2's roll from column phi (object turned by phi about ``n_axis``
+    from ``R_s``) as ``k0 + rho cos(phi - phi0)``: returns ``(k0, rho, phi0)`` (radians).
+
+    Single goal: the roll's angle is that of ``R_f Rs^T Rot(n, phi)^T``, whose trace is
+    ``n.A.n + (tr A - n.A.n) cos phi + tr([n]x A) sin phi`` with ``A = R_s R_f^T``. Goal
+    set (a placement at the yaw nearest the column): the least roll to any yaw of it is
+    the angle between the object's up vectors, ``e_z . Rot(n, phi) w`` with
+    ``w = R_s R_f^T e_z``.
+    """
+    n0, n1, n2 = n_axis[0], n_axis[1], n_axis[2]
+    if goal_set:
+        w0 = R_s[0, 0] * R_f[2, 0] + R_s[0, 1] * R_f[2, 1] + R_s[0, 2] * R_f[2, 2]
+        w1 = R_s[1, 0] * R_f[2, 0] + R_s[1, 1] * R_f[2, 1] + R_s[1, 2] * R_f[2, 2]
+        w2 = R_s[2, 0] * R_f[2, 0] + R_s[2, 1] * R_f[2, 1] + R_s[2, 2] * R_f[2, 2]
+        nw = n0 * w0 + n1 * w1 + n2 * w2
+        k0 = n2 * nw
+        k1 = w2 - n2 * nw
+        k2 = n0 * w1 - n1 * w0
+    else:
+        A = np.empty((3, 3))
+        _matmul3_bt(R_s, R_f, A)
+        tr = A[0, 0] + A[1, 1] + A[2, 2]
+        nAn = 0.0
+        for a in range(3):
+            nAn += n_axis[a] * (A[a, 0] * n0 + A[a, 1] * n1 + A[a, 2] * n2)
+        sk = n0 * (A[1, 2] - A[2, 1]) + n1 * (A[2, 0] - A[0, 2]) + n2 * (A[0, 1] - A[1, 0])
+        k0 = (nAn - 1.0) / 2.0
+        k1 = (tr - nAn) / 2.0
+        k2 = sk / 2.0
+    return k0, math.sqrt(k1 * k1 + k2 * k2), math.atan2(k2, k1)
+
+
+@njit(cache=True)
+def _roll_floor(j, d, J1, k0, rho, phi0):
+    """A lower bound (degrees) of stage 2's roll from every column ``j .. J1 - 1`` of a
+    search in direction ``d`` (see :func:`_roll_cosine`): the largest cosine over the
+    object angles they span, less a margin for rounding (1e-4 degrees; a cosine within
+    1e-15 of 1 gives an angle within 3e-6 degrees)."""
+    lo = (j if d > 0 else -(J1 - 1)) * math.pi / 180.0
+    hi = ((J1 - 1) if d > 0 else -j) * math.pi / 180.0
+    two_pi = 2.0 * math.pi
+    k = math.ceil((lo - phi0) / two_pi)
+    if hi - lo >= two_pi or phi0 + k * two_pi <= hi:
+        best = 1.0
+    else:
+        best = max(math.cos(lo - phi0), math.cos(hi - phi0))
+    c = min(1.0, max(-1.0, k0 + rho * best))
+    return max(0.0, math.acos(c) * 180.0 / math.pi - 1e-4)
+
+
+@njit(cache=True)
 def yaw_towards(R_v, R_ref):
     """``Rz(y) @ R_v`` for the yaw y that brings it closest to R_ref."""
     M = np.empty((3, 3))
@@ -393,6 +445,10 @@ def _fill_columns(
     ys,
     adj_ptr,
     adj_idx,
+    heights,
+    pre_h,
+    pre_basic,
+    pre_tneed,
 ):
     """Compute columns ``j_lo .. j_hi - 1`` of the grid on demand: object rotation,
     stability, usable cells. Several columns per call: a call with this many arrays costs
@@ -408,8 +464,15 @@ def _fill_columns(
     error would carry the contact under the axis, 0 without an error. ``zs, xs, ys``
     (nv,): scratch for the vertices' world z and pivot-plane coordinates; ``adj_ptr,
     adj_idx``: the edges of P^ by vertex (see ``GraspGeometry``; empty: use ``edges``).
+    ``heights[j]`` (J+1,): the gripper origin's height above the table, written.
+
+    ``pre_h, pre_basic, pre_tneed`` (360,): the columns' height, ``basic`` and ``tneed``
+    made beforehand for the object turned by 0 .. 359 degrees from a start of the same
+    up vector (a placement at another yaw: none of them depends on the yaw), read
+    instead of computed; (0,) to compute them here.
     """
     R = np.empty((3, 3))
+    given = pre_h.shape[0] > 0
     px0, px1, px2 = plane_x[0], plane_x[1], plane_x[2]
     py0, py1, py2 = plane_y[0], plane_y[1], plane_y[2]
     goal_set = goal_cells.shape[0] > 0
@@ -419,6 +482,15 @@ def _fill_columns(
         _rotate_axis_angle(n_axis, d * j * math.pi / 180.0, R)
         _matmul3(R, R_s, R_col[j])
         Rj = R_col[j]
+        if given:
+            a = (d * j) % 360
+            h = pre_h[a]
+            heights[j] = h
+            basic[j] = pre_basic[a]
+            tneed[j] = pre_tneed[a]
+            _feasible_rows(j, h, d, nr, goal_set, band, low_off, free_table, goal_lookup, base, row_lo,
+                           clearance, z_min, z_max, hausdorff, feasible, goal_cells)  # fmt: skip
+            continue
         # Height of the gripper origin with the object (P^) resting on z = 0; the vertices'
         # world z and (for the stability test) pivot-plane coordinates, in one pass.
         zc = Rj[2, 0] * center[0] + Rj[2, 1] * center[1] + Rj[2, 2] * center[2]
@@ -429,7 +501,7 @@ def _fill_columns(
             if w2 < zmin:
                 zmin = w2
         h = zc - zmin
-        col_ok = h >= z_min - 1e-12 and h + hausdorff <= z_max + 1e-12
+        heights[j] = h
         # Bottom level: robust Theorem 1 against the contact set of Theorem 3.
         st = False
         t_need = 0.0
@@ -533,23 +605,34 @@ def _fill_columns(
                     t_need = math.asin((dz_plane + hh) / rr) - math.atan2(hh, lever)
         basic[j] = st
         tneed[j] = t_need if st else _INF
-        if not col_ok:
-            feasible[j, :] = False
-            if goal_set:
-                goal_cells[j, :] = False
-            continue
-        # The tables' entry of row 0, then one per row: the tables are given twice over
-        # (720,), so that the rows never wrap around; no branch in the loop.
-        k = (base + (row_lo - 180) - d * j) % 360
-        thr = clearance - 1e-12
+        _feasible_rows(j, h, d, nr, goal_set, band, low_off, free_table, goal_lookup, base, row_lo,
+                       clearance, z_min, z_max, hausdorff, feasible, goal_cells)  # fmt: skip
+
+
+@njit(cache=True)
+def _feasible_rows(
+    j, h, d, nr, goal_set, band, low_off, free_table, goal_lookup, base, row_lo, clearance, z_min, z_max,
+    hausdorff, feasible, goal_cells,
+):  # fmt: skip
+    """Column j's usable cells (and goal cells) from its gripper height ``h``: within the
+    workspace height, the tilt band, clear of the table and of the object."""
+    if not (h >= z_min - 1e-12 and h + hausdorff <= z_max + 1e-12):
+        feasible[j, :] = False
         if goal_set:
-            for i in range(nr):
-                ok = band[i] & (h + low_off[i] >= thr) & free_table[k + i]
-                feasible[j, i] = ok
-                goal_cells[j, i] = ok & goal_lookup[k + i]
-        else:
-            for i in range(nr):
-                feasible[j, i] = band[i] & (h + low_off[i] >= thr) & free_table[k + i]
+            goal_cells[j, :] = False
+        return
+    # The tables' entry of row 0, then one per row: the tables are given twice over
+    # (720,), so that the rows never wrap around; no branch in the loop.
+    k = (base + (row_lo - 180) - d * j) % 360
+    thr = clearance - 1e-12
+    if goal_set:
+        for i in range(nr):
+            ok = band[i] & (h + low_off[i] >= thr) & free_table[k + i]
+            feasible[j, i] = ok
+            goal_cells[j, i] = ok & goal_lookup[k + i]
+    else:
+        for i in range(nr):
+            feasible[j, i] = band[i] & (h + low_off[i] >= thr) & free_table[k + i]
 
 
 @njit(cache=True)
@@ -729,6 +812,8 @@ def grid_search(cells, geom, lim, start):
     goal_cells : (J+1, n) bool
         Goal set: cells whose relative angle is usable in the goal placement (shape
         (0, 0) for the single goal).
+    pre_h, pre_basic, pre_tneed : (360,) float, bool, float
+        The columns' object-only part made beforehand (see :func:`start_columns`), or (0,).
     theta0 : float
         Relative angle of row ``row0`` in column 0, degrees; cell (j, i) has
         ``theta0 + (i - row0) - d j``.
@@ -774,7 +859,9 @@ def grid_search(cells, geom, lim, start):
     last : int
         The last column with a reachable cell (-1: none).
     """
-    feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup = cells
+    feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup, pre_h, pre_basic, pre_tneed = (
+        cells
+    )
     (
         x_obj,
         ref,
@@ -866,6 +953,10 @@ def grid_search(cells, geom, lim, start):
         np.empty(hull.shape[0]),
         adj_ptr,
         adj_idx,
+        np.empty(J1),
+        pre_h,
+        pre_basic,
+        pre_tneed,
     )
     _fill_columns(0, min(J1, _BLOCK), *fill_args)
     filled = min(J1, _BLOCK)  # columns 0 .. filled - 1 are computed
@@ -927,6 +1018,10 @@ def grid_search(cells, geom, lim, start):
     axis_t = np.zeros(3)
     angle_t = 0.0
     n_t = 1
+    # Once a path is known, the search also stops where no later column can beat it: its
+    # cost so far plus the least stage-2 roll from any later column (every path's cost
+    # only grows from column to column).
+    k0, rho, phi0 = _roll_cosine(n_axis, R_s, R_f, goal_set)
     for j in range(J1):
         if j_goal >= 0 and settle_at == J1:
             settle_at = j  # the first path is known: settle from here on
@@ -1003,7 +1098,7 @@ def grid_search(cells, geom, lim, start):
                     cmin = c[i]
         if cmin < _INF:
             last = j
-        if cmin >= best:
+        if cmin >= best or (best < _INF and cmin + _roll_floor(j, d, J1, k0, rho, phi0) >= best):
             break
         if not goal_set:
             g = (delta + d * j + 180.0) % 360.0 - 180.0
@@ -1354,12 +1449,13 @@ def path_motion(j, i, d, pre, post, feasible, stable, i0, goal_psi, n_axis, R_s,
 
 
 @njit(cache=True)
-def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, geom, lim, start):
+def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, geom, lim, start, columns):
     """:func:`grid_search` in both directions of object rotation, the second bounded by
     the first's cost; the cheaper path wins (the first on a tie).
 
     ``start`` is a :class:`GridStart` whose ``d`` and ``bound`` are ignored; the grid's
-    output arrays are made here, one set per direction.
+    output arrays are made here, one set per direction. ``columns``: ``(pre_h, pre_basic,
+    pre_tneed)`` of :class:`GridCells`.
 
     Returns
     -------
@@ -1393,7 +1489,7 @@ def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, g
         stable = np.zeros(J1, dtype=np.bool_)
         feasible = np.zeros((J1, nr), dtype=np.bool_)
         goal_cells = np.zeros((J1, nr) if goal_set else (0, 0), dtype=np.bool_)
-        cells = (feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup)
+        cells = (feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup, columns[0], columns[1], columns[2])
         here = (d, delta, exact_goal, theta0, step, best_cost, row0, base, row_lo)
         cost, j, r, goal_psi, pre, post, n_reached, code, R_goal, last = grid_search(cells, geom, lim, here)
         reached += n_reached
@@ -1454,7 +1550,36 @@ def _free_at(free, theta):
 
 
 @njit(cache=True)
-def one_grasp_search(grasp, obj, states, tables, lim, J, step, clear_of_edges):
+def start_columns(grasp, obj, n, plane_x, plane_y, plane_s, R_s, lim):
+    """The object-only part of the grid's columns for a start at ``R_s`` (3, 3), made
+    once for a placement and read by every search that starts there, at any yaw:
+    ``(h, basic, tneed)`` (360,) for the object turned by 0 .. 359 degrees about the
+    grasp axis ``n`` (3,), world frame (see :func:`_fill_columns`). The arguments are
+    :func:`one_grasp_search`'s (``plane_*``: ``mechanics.pivot_plane(n)``)."""
+    center = grasp[3]
+    P_hat, edges, com, adj_ptr, adj_idx, _ = obj
+    hausdorff, robust, com_margin, grasp_margin, lever_margin, tie, max_force, dz = lim[5:13]
+    max_turn, min_gravity_share = lim[13], lim[15]
+    gravity_ok = plane_s >= min_gravity_share
+    dz_plane = dz / plane_s if plane_s > 0 else _INF
+    J1 = 360
+    heights = np.empty(J1)
+    basic = np.zeros(J1, dtype=np.bool_)
+    tneed = np.full(J1, _INF)
+    nv = P_hat.shape[0]
+    no_rows = np.zeros(0, dtype=np.bool_)
+    nothing = np.zeros(0)
+    _fill_columns(0, J1, 1, n, R_s, P_hat, edges, hausdorff, robust, gravity_ok, plane_x, center, com,
+                  com_margin, grasp_margin, lever_margin, max_force, plane_y, dz_plane, max_turn, tie,
+                  no_rows, nothing, no_rows, no_rows, 0, 0, 0.0, -_INF, _INF, np.empty((J1, 3, 3)), basic,
+                  tneed, np.zeros((J1, 0), dtype=np.bool_), np.zeros((0, 0), dtype=np.bool_),
+                  np.empty(nv), np.empty(nv), np.empty(nv), adj_ptr, adj_idx, heights, nothing, no_rows,
+                  nothing)  # fmt: skip
+    return heights, basic, tneed
+
+
+@njit(cache=True)
+def one_grasp_search(grasp, obj, states, tables, lim, J, step, clear_of_edges, columns):
     """The pivoting one-grasp planner's middle level in one call: the start state's test,
     the grid's rows, its tables, :func:`search_both` and the path's motion
     (:func:`path_motion`), as ``pivoting.plan_pivoting`` lays them out.
@@ -1483,6 +1608,8 @@ def one_grasp_search(grasp, obj, states, tables, lim, J, step, clear_of_edges):
         Stage 2's roll step, radians.
     clear_of_edges : float
         ``pivoting._CLEAR_OF_EDGES``.
+    columns : tuple
+        :func:`start_columns` of the start (a placement, at any yaw), or three (0,) arrays.
 
     Returns
     -------
@@ -1609,7 +1736,7 @@ def one_grasp_search(grasp, obj, states, tables, lim, J, step, clear_of_edges):
     )
     start = (0, delta, exact_goal, theta_s, step, _INF, i0, base, lo)
     best, reached, code2, any_stable = search_both(
-        sources, band, low_off, free_table, goal_lookup, goal_set, J + 1, geom, glim, start
+        sources, band, low_off, free_table, goal_lookup, goal_set, J + 1, geom, glim, start, columns
     )
     _, d, j, r, goal_psi, pre, post, feasible, stable, R_goal = best
     if d == 0:

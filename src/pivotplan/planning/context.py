@@ -13,7 +13,7 @@ from ..model.cache import default_cache_dir
 from ..model.grasps import GraspSet
 from ..model.regrasp import gripper_table_clearance, gripper_tilt
 from ._gridrecords import warm_up
-from .mechanics import CONTACT_TIE_FRACTION, hull_edges
+from .mechanics import CONTACT_TIE_FRACTION, hull_edges, pivot_plane
 from .onegrasp import GraspFrame, Limits
 from .reach import ArmReach
 from .settings import PlannerSettings
@@ -114,7 +114,12 @@ class PlanningContext:
             )
             self.graph = model.graph.restricted(allowed)
             self.reach.set_object(self.simplified_vertices, float(model.hull.hausdorff))
+        # Every model grasp's frame, made now rather than on a problem's first use of it
+        # (about 80 us each: the gripper boxes, the kernel's copies).
+        for g in range(len(model.grasps)):
+            _ = self.grasp_frame(g).kernel_grasp
         warm_up()
+        self._start_columns = self._make_start_columns()
 
     # -- grasps ---------------------------------------------------------------
     def _corners(self, width: float) -> tuple[np.ndarray, tuple]:
@@ -211,6 +216,39 @@ class PlanningContext:
         )
         self._adhoc.append(gf)
         return gf
+
+    def _make_start_columns(self) -> dict:
+        """:meth:`start_columns` of every model grasp usable at a usable placement (one
+        compiled call each, about 0.1 ms)."""
+        from ._gridsearch import start_columns  # compiled
+
+        usable = self.graph.usable.any(axis=2)  # (placements, grasps)
+        lim = self.limits(self.settings.tilt_limit_deg).kernel_limits
+        out = {}
+        for v in np.flatnonzero(self.placement_ok):
+            R = self.placement_rotation(int(v))
+            for g in np.flatnonzero(usable[v]):
+                gf = self.grasp_frame(int(g))
+                n = R @ gf.x_obj
+                plane = pivot_plane(n)
+                out[int(v), int(g)] = start_columns(
+                    gf.kernel_grasp, self.kernel_object, n, plane.x, plane.y, float(plane.s), R, lim
+                )
+        return out
+
+    def start_columns(self, gf: GraspFrame, v: int, R_obj2world: np.ndarray) -> tuple | None:
+        """The grid's columns made beforehand (``_gridsearch.start_columns``) for grasp
+        ``gf`` starting at placement ``v``, when the start ``R_obj2world`` (3, 3) is that
+        placement at some yaw (its up vector within 1e-9); else None (computed then)."""
+        if gf.index is None or gf.key != str(gf.index):
+            return None
+        cols = self._start_columns.get((v, gf.index))
+        if cols is None:
+            return None
+        up = self.placement_rotation(v)[2]
+        if abs(R_obj2world[2, 0] - up[0]) + abs(R_obj2world[2, 1] - up[1]) + abs(R_obj2world[2, 2] - up[2]) > 1e-9:
+            return None
+        return cols
 
     def placement_rotation(self, v: int) -> np.ndarray:
         """Placement ``v``'s object-to-world rotation ``(3, 3)``, made once and shared: do

@@ -34,6 +34,7 @@ def plan_pivoting(
     *,
     start_table: np.ndarray | None = None,
     goal_table: np.ndarray | None = None,
+    start_columns: tuple | None = None,
 ) -> OneGraspResult:
     """Plan stage 1 (pivot/roll about the fixed grasp axis) and stage 2 (rolling).
 
@@ -55,6 +56,9 @@ def plan_pivoting(
         angles (degrees): the search starts from all of them at once.
     goal_table : (360,) bool, optional
         The object ends in a placement and may be released at any of these angles.
+    start_columns : tuple, optional
+        ``PlanningContext.start_columns`` of the start placement (the grid's columns
+        made beforehand); only for a start in that placement, at any yaw.
 
     Returns
     -------
@@ -94,6 +98,7 @@ def plan_pivoting(
         int(lim.max_turn_deg),
         _DEG,
         _CLEAR_OF_EDGES,
+        _NO_COLUMNS if start_columns is None else start_columns,
     )
     if code == 0:
         modes = tuple([_ROLL if x else _PIVOT for x in rolls.tolist()])
@@ -117,6 +122,7 @@ _REFUSALS = {
 }
 _NONE = np.zeros((0, 3))  # no matrix, for the kernel
 _NO_TABLE = np.zeros(0, dtype=bool)
+_NO_COLUMNS = (np.zeros(0), _NO_TABLE, np.zeros(0))
 
 
 def _matrix(a: np.ndarray) -> np.ndarray:

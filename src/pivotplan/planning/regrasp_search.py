@@ -175,15 +175,16 @@ class RegraspSearch:
         for theta in thetas:
             G_s = st.R_grip2world if a == self.INIT else self._frame(R_s, gf, theta)
             if b == self.FINAL:
-                pairs.append((G_s, goal.R_obj2world, goal.R_grip2world, None, None))
+                pairs.append((G_s, goal.R_obj2world, goal.R_grip2world, None, None, None))
             else:
                 k = int(np.rint(theta)) % 360
                 if abs(theta - np.rint(theta)) < 1e-6 and tilt_b[k] <= lim.tilt:
-                    pairs.append((G_s, R_b, self._frame(R_b, gf, k), None, None))
+                    pairs.append((G_s, R_b, self._frame(R_b, gf, k), None, None, None))
         return pairs
 
     def _edge_pairs(self, a: int, b: int, gf: GraspFrame, st: _EdgeStart) -> list:
-        """Candidate (start gripper, goal object, goal gripper, start cells, goal cells) for one edge."""
+        """Candidate (start gripper, goal object, goal gripper, start cells, goal cells, the
+        grid's columns made beforehand) for one edge."""
         ctx, lim = self.ctx, self.lim
         R_s = st.R_obj2world
         R_b: np.ndarray | None = None
@@ -194,24 +195,25 @@ class RegraspSearch:
         if self.planner == "pick_and_place":
             return self._pick_and_place_pairs(a, b, gf, st, R_b, tilt_b)
         # Pivoting: the grid search takes every usable angle at a placement at once.
-        start_table = None
+        start_table = columns = None
         if a == self.INIT:
             G_s = st.R_grip2world
         else:
+            columns = ctx.start_columns(gf, a, R_s)
             tilt_a = ctx.usable_tilt(gf, a)
             if not np.any(tilt_a <= lim.tilt):
                 return []
             start_table = tilt_a <= lim.tilt
             G_s = self._frame(R_s, gf, int(np.argmin(tilt_a)))
         if b == self.FINAL:
-            return [(G_s, self.final.R_obj2world, self.final.R_grip2world, start_table, None)]
+            return [(G_s, self.final.R_obj2world, self.final.R_grip2world, start_table, None, columns)]
         assert tilt_b is not None  # set above for every b but FINAL
         if not np.any(tilt_b <= lim.tilt):
             return []
-        return [(G_s, R_b, None, start_table, tilt_b <= lim.tilt)]
+        return [(G_s, R_b, None, start_table, tilt_b <= lim.tilt, columns)]
 
     def _plan_edge(self, a: int, b: int, gf: GraspFrame, st: _EdgeStart) -> Segment | None:
-        for G_s, R_g, G_g, start_table, goal_table in self._edge_pairs(a, b, gf, st):
+        for G_s, R_g, G_g, start_table, goal_table, columns in self._edge_pairs(a, b, gf, st):
             if self.exhausted:
                 return None
             self.attempts += 1
@@ -228,6 +230,7 @@ class RegraspSearch:
                     self.lim,
                     start_table=start_table,
                     goal_table=goal_table,
+                    start_columns=columns,
                 )
             if res.motion is None:
                 self.last_reason = res.reason
