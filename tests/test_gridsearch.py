@@ -372,16 +372,17 @@ def test_the_roll_floor_bounds_every_later_columns_roll(goal_set):
     of the least of them (goals on the path itself included, where the roll is 0)."""
     from pivotplan.planning._gridsearch import (
         _matmul3,
-        _rotate_axis_angle,
         _roll_cosine,
         _roll_floor,
         _roll_to_yaw,
+        _rotate_axis_angle,
         _rotation_angle,
     )
 
     rng = np.random.default_rng(7)
     J1 = 361
-    R, Rj, M, R_t, axis_t = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.zeros(3)
+    R, Rj, M, R_t = (np.empty((3, 3)) for _ in range(4))
+    axis_t = np.zeros(3)
     for trial in range(40):
         n = rng.normal(size=3)
         n /= np.linalg.norm(n)

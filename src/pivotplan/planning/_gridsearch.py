@@ -859,9 +859,8 @@ def grid_search(cells, geom, lim, start):
     last : int
         The last column with a reachable cell (-1: none).
     """
-    feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup, pre_h, pre_basic, pre_tneed = (
-        cells
-    )
+    feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup = cells[:9]
+    pre_h, pre_basic, pre_tneed = cells[9:]
     (
         x_obj,
         ref,
@@ -1489,7 +1488,8 @@ def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, g
         stable = np.zeros(J1, dtype=np.bool_)
         feasible = np.zeros((J1, nr), dtype=np.bool_)
         goal_cells = np.zeros((J1, nr) if goal_set else (0, 0), dtype=np.bool_)
-        cells = (feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup, columns[0], columns[1], columns[2])
+        cells = (feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup)
+        cells = cells + columns
         here = (d, delta, exact_goal, theta0, step, best_cost, row0, base, row_lo)
         cost, j, r, goal_psi, pre, post, n_reached, code, R_goal, last = grid_search(cells, geom, lim, here)
         reached += n_reached

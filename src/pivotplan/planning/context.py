@@ -245,8 +245,8 @@ class PlanningContext:
         cols = self._start_columns.get((v, gf.index))
         if cols is None:
             return None
-        up = self.placement_rotation(v)[2]
-        if abs(R_obj2world[2, 0] - up[0]) + abs(R_obj2world[2, 1] - up[1]) + abs(R_obj2world[2, 2] - up[2]) > 1e-9:
+        up, z = self.placement_rotation(v)[2], R_obj2world[2]
+        if abs(z[0] - up[0]) + abs(z[1] - up[1]) + abs(z[2] - up[2]) > 1e-9:
             return None
         return cols
 
