@@ -48,7 +48,6 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
     else:
         waypoints = ()
     rotation, translation = motion_stats(segments)
-    s = ctx.settings
     stats = {
         "planning_ms": round((time.perf_counter() - t0) * 1000.0, 3),
         "grasp_changes": max(0, len(segments) - 1),
@@ -56,40 +55,57 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
         "gripper_rotation_deg": round(rotation, 3),
         "gripper_translation": round(translation, 6),
     }
+    object_info, settings = _header(ctx, model, tilt_deg)
     return Plan(
         planner=planner,
         status=status,
         reason=reason,
         problem=problem.to_dict(),
-        object={
-            "mesh": model.mesh_path,
-            "name": model.name,
-            "mesh_sha256": model.mesh_sha256,
-            "mesh_to_object": np.asarray(model.mesh.mesh_to_object).tolist(),
-            "com": np.asarray(model.mesh.com).tolist(),
-            "hull_hausdorff": float(model.hull.hausdorff),
-        },
-        settings={
-            "tilt_limit_deg": float(tilt_deg),
-            "friction_table": s.friction_table,
-            "workspace_min": ctx.workspace_min.tolist(),
-            "workspace_max": ctx.workspace_max.tolist(),
-            "robust": s.robust,
-            "friction_table_range": list(ctx.friction_range),
-            "com_margin": float(ctx.com_margin),
-            "grasp_margin": float(s.grasp_margin),
-            "lever_margin": float(ctx.lever_margin),
-            "height_error": float(s.height_error),
-            "pivot_error_deg": float(s.pivot_error_deg),
-            "pivot_swing_deg": float(s.pivot_swing_deg),
-            **(ctx.reach.plan_settings() if ctx.reach is not None else {}),
-            # JSON has no infinity: no bound is null.
-            "max_normal_force": float(s.max_normal_force) if np.isfinite(s.max_normal_force) else None,
-        },
+        object=dict(object_info),
+        settings=dict(settings),
         grasps=grasps,
         waypoints=waypoints,
         stats=stats,
     )
+
+
+def _header(ctx, model, tilt_deg: float) -> tuple[dict, dict]:
+    """The plan file's ``object`` and ``settings`` (the same for every plan of a model and
+    tilt limit: made once per context and tilt limit, copied into each plan)."""
+    key = (id(model), float(tilt_deg))
+    header = ctx.plan_headers.get(key)
+    if header is not None and header[0] is model:
+        return header[1], header[2]
+    s = ctx.settings
+    object_info = {
+        "mesh": model.mesh_path,
+        "name": model.name,
+        "mesh_sha256": model.mesh_sha256,
+        "mesh_to_object": np.asarray(model.mesh.mesh_to_object).tolist(),
+        "com": np.asarray(model.mesh.com).tolist(),
+        "hull_hausdorff": float(model.hull.hausdorff),
+    }
+    settings = {
+        "tilt_limit_deg": float(tilt_deg),
+        "friction_table": s.friction_table,
+        "workspace_min": ctx.workspace_min.tolist(),
+        "workspace_max": ctx.workspace_max.tolist(),
+        "robust": s.robust,
+        "friction_table_range": list(ctx.friction_range),
+        "com_margin": float(ctx.com_margin),
+        "grasp_margin": float(s.grasp_margin),
+        "lever_margin": float(ctx.lever_margin),
+        "height_error": float(s.height_error),
+        "pivot_error_deg": float(s.pivot_error_deg),
+        "pivot_swing_deg": float(s.pivot_swing_deg),
+        **(ctx.reach.plan_settings() if ctx.reach is not None else {}),
+        # JSON has no infinity: no bound is null.
+        "max_normal_force": float(s.max_normal_force) if np.isfinite(s.max_normal_force) else None,
+    }
+    if len(ctx.plan_headers) >= 1024:
+        ctx.plan_headers.clear()
+    ctx.plan_headers[key] = (model, object_info, settings)
+    return object_info, settings
 
 
 def motion_stats(segments) -> tuple[float, float]:

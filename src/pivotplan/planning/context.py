@@ -26,6 +26,8 @@ __all__ = ["PlanningContext"]
 _DEG = np.pi / 180.0
 #: usable_tilt arrays kept (360 floats each) before the store is emptied.
 _USABLE_TILTS_KEPT = 4096
+#: Limits kept (one per tilt limit) before the store is emptied.
+_LIMITS_KEPT = 1024
 
 
 class PlanningContext:
@@ -98,6 +100,9 @@ class PlanningContext:
         self._grasp_index: dict | None = None
         self._min_usable_tilt: np.ndarray | None = None
         self._placement_R: list[np.ndarray] | None = None
+        self._limits: dict[float, Limits] = {}
+        #: Values derived once per tilt limit by the plan's assembly (its file header).
+        self.plan_headers: dict = {}
         self.reach = (
             ArmReach(s.robot, s.robot_base, model.gripper.flange_to_gripper())
             if s.robot is not None
@@ -345,6 +350,16 @@ class PlanningContext:
         return self._edges[key]
 
     def limits(self, tilt_limit_deg: float) -> Limits:
+        """The one-grasp planners' limits at this tilt limit (degrees), made once per value."""
+        key = float(tilt_limit_deg)
+        lim = self._limits.get(key)
+        if lim is None:
+            if len(self._limits) >= _LIMITS_KEPT:
+                self._limits.clear()
+            lim = self._limits[key] = self._make_limits(key)
+        return lim
+
+    def _make_limits(self, tilt_limit_deg: float) -> Limits:
         s = self.settings
         return Limits(
             tilt=float(np.radians(tilt_limit_deg)),

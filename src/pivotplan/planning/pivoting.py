@@ -101,7 +101,7 @@ def plan_pivoting(
         _NO_COLUMNS if start_columns is None else start_columns,
     )
     if code == 0:
-        modes = tuple([_ROLL if x else _PIVOT for x in rolls.tolist()])
+        modes = tuple(map(_MODE_BY_ROLL.__getitem__, rolls.tolist()))
         return OneGraspResult(Motion(R_obj, R_grp, modes, ~rolls), gripper_rotation_deg=float(rotation))
     if code == 6:
         return _no_path(reached, code2, any_stable, gravity_ok, theta_f - theta_s, goal_table)
@@ -176,6 +176,7 @@ def _no_path(
 
 
 _PIVOT, _ROLL = "pivot", "roll"  # the modes, by stage_one's roll flag
+_MODE_BY_ROLL = (_PIVOT, _ROLL)
 
 
 def exact_goal_reached(delta: float, goal_table) -> bool:

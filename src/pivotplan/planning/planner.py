@@ -9,6 +9,7 @@ succeeds or the attempts run out; the result becomes a plan file (:mod:`.assembl
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -19,7 +20,7 @@ from ..plans.planfile import Plan, PlanStatus
 from ..plans.problem import Problem
 from .assemble import build_plan
 from .context import PlanningContext
-from .onegrasp import GraspFrame, Limits, tilt_of
+from .onegrasp import GraspFrame, Limits
 from .regrasp_search import EndPose, RegraspSearch, shortest_path
 from .settings import PLANNERS, PlannerSettings
 
@@ -112,16 +113,22 @@ def _arm_refusal(ctx: PlanningContext, search: RegraspSearch, plan: Plan, path: 
 def _snap_gripper(R_obj: np.ndarray, G: np.ndarray, gf: GraspFrame) -> np.ndarray:
     """The gripper rotation (3, 3) turned exactly onto the grasp axis (x) of ``gf``."""
     x = R_obj @ gf.x_obj
-    z = G[:, 2] - (G[:, 2] @ x) * x
-    z /= np.linalg.norm(z)
-    return np.column_stack([x, cross3(z, x), z])
+    g = G[:, 2]
+    z = g - (g @ x) * x
+    z /= math.sqrt(z.dot(z))  # np.linalg.norm's arithmetic, without its overhead
+    out = np.empty((3, 3))
+    out[:, 0] = x
+    out[:, 1] = cross3(z, x)
+    out[:, 2] = z
+    return out
 
 
 def _problem_ends(ctx: PlanningContext, problem: Problem, lim: Limits, tilt_deg: float):
     """The problem's two ends as :class:`EndPose`, or ``(status, reason)`` when they cannot be used."""
     width_max = ctx.model.gripper.max_opening
     for st, which in ((problem.initial, "initial"), (problem.final, "final")):
-        w = float(np.linalg.norm(st.p2 - st.p1))
+        gap = st.p2 - st.p1
+        w = math.sqrt(gap.dot(gap))
         if w > width_max + 1e-9:
             return (
                 PlanStatus.ERROR,
@@ -134,19 +141,19 @@ def _problem_ends(ctx: PlanningContext, problem: Problem, lim: Limits, tilt_deg:
         return PlanStatus.ERROR, f"cannot use the problem's grasps: {exc}"
     ends = []
     for st, gf in ((problem.initial, gf_i), (problem.final, gf_f)):
-        R = st.R_obj2world
+        R = np.array(st.R_obj2world)  # writable: the compiled kernels are typed on it
         # Snap the gripper exactly onto the grasp axis (the file allows a 1 degree slack).
         G = _snap_gripper(R, st.R_grp2world, gf)
-        ends.append(EndPose(R, G, gf))
+        ends.append(EndPose(R, G, gf, math.degrees(gf.angle(R.T @ G))))
     for e, which in zip(ends, ("initial", "final"), strict=True):
-        tilt = tilt_of(e.R_grip2world[None])[0]
+        tilt = math.acos(min(1.0, max(-1.0, -float(e.R_grip2world[2, 2]))))  # tilt_of, one rotation
         if tilt > lim.tilt + 1e-6:
             return (
                 PlanStatus.INFEASIBLE,
-                f"the {which} gripper orientation is tilted {np.degrees(tilt):.1f} degrees, "
+                f"the {which} gripper orientation is tilted {math.degrees(tilt):.1f} degrees, "
                 f"over the limit of {tilt_deg:g}",
             )
-        if not bool(e.grasp.free_at(np.degrees(e.grasp.angle(e.R_obj2world.T @ e.R_grip2world)))):
+        if not bool(e.grasp.free_at(e.theta_deg)):
             return PlanStatus.INFEASIBLE, f"the {which} gripper collides with the object"
     if ctx.reach is not None:
         why = _initial_out_of_reach(ctx, ends[0])
@@ -172,16 +179,11 @@ def _initial_out_of_reach(ctx: PlanningContext, e: EndPose) -> str | None:
     )
 
 
-def _relative_angle_deg(e: EndPose) -> float:
-    """The gripper's angle about the grasp axis relative to the object, degrees."""
-    return float(np.degrees(e.grasp.angle(e.R_obj2world.T @ e.R_grip2world)))
-
-
 def _regrasp_graph(ctx: PlanningContext, search: RegraspSearch, tilt_deg: float) -> dict:
     """Edges (a, b) -> grasps of the regrasp graph: placement edges plus the problem's ends."""
     same_angle = search.planner == "pick_and_place"
     lim, INIT, FINAL = search.lim, search.INIT, search.FINAL
-    theta_i, theta_f = (_relative_angle_deg(e) for e in (search.initial, search.final))
+    theta_i, theta_f = search.initial.theta_deg, search.final.theta_deg
 
     adjacency = dict(ctx.placement_edges(tilt_deg, same_angle))
     for v in ctx.end_placements(search.initial.grasp, lim.tilt, theta_i if same_angle else None):

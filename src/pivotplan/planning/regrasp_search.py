@@ -37,11 +37,15 @@ class EndPose:
     R_obj2world, R_grip2world : (3, 3) float
         The gripper snapped exactly onto the grasp axis.
     grasp : GraspFrame
+    theta_deg : float
+        The gripper's angle about the grasp axis relative to the object, degrees
+        (``degrees(grasp.angle(R_obj2world.T @ R_grip2world))``).
     """
 
     R_obj2world: np.ndarray
     R_grip2world: np.ndarray
     grasp: GraspFrame
+    theta_deg: float
 
 
 @dataclass
@@ -199,18 +203,19 @@ class RegraspSearch:
         if a == self.INIT:
             G_s = st.R_grip2world
         else:
-            columns = ctx.start_columns(gf, a, R_s)
             tilt_a = ctx.usable_tilt(gf, a)
-            if not np.any(tilt_a <= lim.tilt):
-                return []
             start_table = tilt_a <= lim.tilt
-            G_s = self._frame(R_s, gf, int(np.argmin(tilt_a)))
+            if not start_table.any():
+                return []
+            columns = ctx.start_columns(gf, a, R_s)
+            G_s = self._frame(R_s, gf, int(tilt_a.argmin()))
         if b == self.FINAL:
             return [(G_s, self.final.R_obj2world, self.final.R_grip2world, start_table, None, columns)]
         assert tilt_b is not None  # set above for every b but FINAL
-        if not np.any(tilt_b <= lim.tilt):
+        goal_table = tilt_b <= lim.tilt
+        if not goal_table.any():
             return []
-        return [(G_s, R_b, None, start_table, tilt_b <= lim.tilt, columns)]
+        return [(G_s, R_b, None, start_table, goal_table, columns)]
 
     def _plan_edge(self, a: int, b: int, gf: GraspFrame, st: _EdgeStart) -> Segment | None:
         for G_s, R_g, G_g, start_table, goal_table, columns in self._edge_pairs(a, b, gf, st):

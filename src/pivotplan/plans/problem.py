@@ -15,6 +15,7 @@ always holds unit quaternions.
 from __future__ import annotations
 
 import copy
+import functools
 import json
 import math
 from dataclasses import dataclass
@@ -46,6 +47,11 @@ class ProblemError(PivotplanError):
     """A problem (or problem file) is malformed: the message says which field and why."""
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
 @dataclass(frozen=True, eq=False)
 class GraspState:
     """The object and gripper at one end of a problem.
@@ -65,13 +71,15 @@ class GraspState:
     p2: np.ndarray
     gripper_quat_wxyz: np.ndarray
 
-    @property
+    @functools.cached_property
     def R_obj2world(self) -> np.ndarray:
-        return matrix_from_quaternion(self.object_quat_wxyz)
+        """Object-to-world rotation ``(3, 3)``, made once (read-only)."""
+        return _read_only(matrix_from_quaternion(self.object_quat_wxyz))
 
-    @property
+    @functools.cached_property
     def R_grp2world(self) -> np.ndarray:
-        return matrix_from_quaternion(self.gripper_quat_wxyz)
+        """Gripper-to-world rotation ``(3, 3)``, made once (read-only)."""
+        return _read_only(matrix_from_quaternion(self.gripper_quat_wxyz))
 
     def to_dict(self) -> dict:
         return {
