@@ -26,6 +26,8 @@ __all__ = ["PlanningContext"]
 _DEG = np.pi / 180.0
 #: usable_tilt arrays kept (360 floats each) before the store is emptied.
 _USABLE_TILTS_KEPT = 4096
+#: Entries of (placements, grasps, 360) up to which every usable_tilt is made at once (16 MB).
+_ALL_USABLE_TILTS_MAX = 2_000_000
 #: Limits kept (one per tilt limit) before the store is emptied.
 _LIMITS_KEPT = 1024
 
@@ -119,6 +121,11 @@ class PlanningContext:
             )
             self.graph = model.graph.restricted(allowed)
             self.reach.set_object(self.simplified_vertices, float(model.hull.hausdorff))
+        # Every (placement, grasp)'s usable_tilt at once when that is small (a few MB).
+        self._all_usable_tilts: np.ndarray | None = None
+        if self.graph.usable.size <= _ALL_USABLE_TILTS_MAX:
+            self._all_usable_tilts = np.where(self.graph.usable, self.graph.tilt.astype(float), np.inf)
+            self._all_usable_tilts.flags.writeable = False  # shared by the callers
         # Every model grasp's frame, made now rather than on a problem's first use of it
         # (about 80 us each: the gripper boxes, the kernel's copies).
         for g in range(len(model.grasps)):
@@ -266,6 +273,8 @@ class PlanningContext:
     def usable_tilt(self, gf: GraspFrame, v: int) -> np.ndarray:
         """Tilt (radians) of grasp ``gf`` at placement ``v`` per gripper angle, inf where unusable."""
         graph = self.graph
+        if gf.index is not None and self._all_usable_tilts is not None:
+            return self._all_usable_tilts[v, gf.index]
         if gf.index is not None:
             key = (v, gf.index)
             tilt = self._usable_tilts.get(key)
