@@ -198,7 +198,10 @@ def test_compiled_slide_tests_agree_with_the_mechanics_formulas(rng, robust):
     np.testing.assert_array_equal(contact[-1], h.vertices[np.argmin(z[-1])])
     for k in range(len(R) - 1):
         on = z[k] <= z_off[k] + 1e-9 + 1e-12 * (1 + abs(z_off[k]))
-        assert np.isclose(contact[k] @ R[k + 1, 2], z[k + 1][on].min(), atol=0, rtol=0)
+        # The corner's own height at k + 1, read from the same products as the band's
+        # (a separate dot product may round differently by an ulp, numpy version to version).
+        (v,) = np.flatnonzero((h.vertices == contact[k]).all(axis=1))
+        assert on[v] and z[k + 1][v] == z[k + 1][on].min()
 
 
 def test_held_motion_sums_the_angles_and_steps_of_a_screw_motion():
