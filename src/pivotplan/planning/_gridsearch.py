@@ -29,7 +29,7 @@ _ROW_COS = np.cos(np.radians(np.arange(360) - 180.0))
 _ROW_SIN = np.sin(np.radians(np.arange(360) - 180.0))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rotate_axis_angle(axis, angle, out):
     x, y, z = axis[0], axis[1], axis[2]
     c = math.cos(angle)
@@ -46,7 +46,7 @@ def _rotate_axis_angle(axis, angle, out):
     out[2, 2] = c + z * z * t
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _matmul3(A, B, out):
     """``out = A @ B`` for 3x3 matrices, unrolled (numba's ``@`` calls BLAS: a microsecond
     of overhead per product, more than the product)."""
@@ -253,27 +253,7 @@ def _roll_code(
     return 0
 
 
-@njit(cache=True)
-def _relax_post(c, feasible, post):
-    """Turning the gripper within a pivot column: ``c`` (n,) relaxed in place along runs
-    of feasible rows (one degree per row, both ways), and written to ``post`` (n,) too;
-    returns its least cost."""
-    n = c.shape[0]
-    for i in range(1, n):
-        if feasible[i] and feasible[i - 1] and c[i - 1] + 1.0 < c[i]:
-            c[i] = c[i - 1] + 1.0
-    cmin = c[n - 1]
-    post[n - 1] = cmin
-    for i in range(n - 2, -1, -1):
-        if feasible[i] and feasible[i + 1] and c[i + 1] + 1.0 < c[i]:
-            c[i] = c[i + 1] + 1.0
-        post[i] = c[i]
-        if c[i] < cmin:
-            cmin = c[i]
-    return cmin
-
-
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rotation_angle(R_a, R_b):
     """The angle of :func:`relative_axis_angle` alone, the same arithmetic without its
     arrays (the trace of ``R_b @ R_a.T``)."""
@@ -318,7 +298,7 @@ def _roll_cosine(n_axis, R_s, R_f, goal_set):
     return k0, math.sqrt(k1 * k1 + k2 * k2), math.atan2(k2, k1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _roll_floor(j, d, J1, k0, rho, phi0):
     """A lower bound (degrees) of stage 2's roll from every column ``j .. J1 - 1`` of a
     search in direction ``d`` (see :func:`_roll_cosine`): the largest cosine over the
@@ -471,32 +451,51 @@ def _fill_columns(
     up vector (a placement at another yaw: none of them depends on the yaw), read
     instead of computed; (0,) to compute them here.
     """
-    R = np.empty((3, 3))
+    # No array is made or handed on per column (a view or an array argument costs two
+    # reference counts, as much as a column's rows): the rotation is kept in scalars, the
+    # rows are made for the whole block at the end.
     given = pre_h.shape[0] > 0
     px0, px1, px2 = plane_x[0], plane_x[1], plane_x[2]
     py0, py1, py2 = plane_y[0], plane_y[1], plane_y[2]
-    goal_set = goal_cells.shape[0] > 0
-    nr = feasible.shape[1]
+    x, y, z = n_axis[0], n_axis[1], n_axis[2]
+    s00, s01, s02 = R_s[0, 0], R_s[0, 1], R_s[0, 2]
+    s10, s11, s12 = R_s[1, 0], R_s[1, 1], R_s[1, 2]
+    s20, s21, s22 = R_s[2, 0], R_s[2, 1], R_s[2, 2]
     nv = P_hat.shape[0]
     for j in range(j_lo, j_hi):
-        _rotate_axis_angle(n_axis, d * j * math.pi / 180.0, R)
-        _matmul3(R, R_s, R_col[j])
-        Rj = R_col[j]
+        # R_col[j] = Rot(n_axis, d j degrees) @ R_s: _rotate_axis_angle's and _matmul3's
+        # arithmetic, term for term.
+        angle = d * j * math.pi / 180.0
+        c = math.cos(angle)
+        sn = math.sin(angle)
+        t = 1.0 - c
+        a00, a01, a02 = c + x * x * t, x * y * t - z * sn, x * z * t + y * sn
+        a10, a11, a12 = y * x * t + z * sn, c + y * y * t, y * z * t - x * sn
+        a20, a21, a22 = z * x * t - y * sn, z * y * t + x * sn, c + z * z * t
+        r00 = a00 * s00 + a01 * s10 + a02 * s20
+        r01 = a00 * s01 + a01 * s11 + a02 * s21
+        r02 = a00 * s02 + a01 * s12 + a02 * s22
+        r10 = a10 * s00 + a11 * s10 + a12 * s20
+        r11 = a10 * s01 + a11 * s11 + a12 * s21
+        r12 = a10 * s02 + a11 * s12 + a12 * s22
+        r20 = a20 * s00 + a21 * s10 + a22 * s20
+        r21 = a20 * s01 + a21 * s11 + a22 * s21
+        r22 = a20 * s02 + a21 * s12 + a22 * s22
+        R_col[j, 0, 0], R_col[j, 0, 1], R_col[j, 0, 2] = r00, r01, r02
+        R_col[j, 1, 0], R_col[j, 1, 1], R_col[j, 1, 2] = r10, r11, r12
+        R_col[j, 2, 0], R_col[j, 2, 1], R_col[j, 2, 2] = r20, r21, r22
         if given:
             a = (d * j) % 360
-            h = pre_h[a]
-            heights[j] = h
+            heights[j] = pre_h[a]
             basic[j] = pre_basic[a]
             tneed[j] = pre_tneed[a]
-            _feasible_rows(j, h, d, nr, goal_set, band, low_off, free_table, goal_lookup, base, row_lo,
-                           clearance, z_min, z_max, hausdorff, feasible, goal_cells)  # fmt: skip
             continue
         # Height of the gripper origin with the object (P^) resting on z = 0; the vertices'
         # world z and (for the stability test) pivot-plane coordinates, in one pass.
-        zc = Rj[2, 0] * center[0] + Rj[2, 1] * center[1] + Rj[2, 2] * center[2]
+        zc = r20 * center[0] + r21 * center[1] + r22 * center[2]
         zmin = _INF
         for v in range(nv):
-            w2 = Rj[2, 0] * P_hat[v, 0] + Rj[2, 1] * P_hat[v, 1] + Rj[2, 2] * P_hat[v, 2]
+            w2 = r20 * P_hat[v, 0] + r21 * P_hat[v, 1] + r22 * P_hat[v, 2]
             zs[v] = w2
             if w2 < zmin:
                 zmin = w2
@@ -518,8 +517,8 @@ def _fill_columns(
             # neighbours (the ends of the crossing edges): the others are not needed.
             for v in range(nv):
                 if zs[v] <= level:
-                    w0 = Rj[0, 0] * P_hat[v, 0] + Rj[0, 1] * P_hat[v, 1] + Rj[0, 2] * P_hat[v, 2]
-                    w1 = Rj[1, 0] * P_hat[v, 0] + Rj[1, 1] * P_hat[v, 1] + Rj[1, 2] * P_hat[v, 2]
+                    w0 = r00 * P_hat[v, 0] + r01 * P_hat[v, 1] + r02 * P_hat[v, 2]
+                    w1 = r10 * P_hat[v, 0] + r11 * P_hat[v, 1] + r12 * P_hat[v, 2]
                     xs[v] = px0 * w0 + px1 * w1 + px2 * zs[v]
                     ys[v] = py0 * w0 + py1 * w1 + py2 * zs[v]
                     x_lo = min(x_lo, xs[v])
@@ -529,15 +528,15 @@ def _fill_columns(
                         for e in range(adj_ptr[v], adj_ptr[v + 1]):
                             w = adj_idx[e]
                             if zs[w] > level:
-                                w0 = Rj[0, 0] * P_hat[w, 0] + Rj[0, 1] * P_hat[w, 1] + Rj[0, 2] * P_hat[w, 2]
-                                w1 = Rj[1, 0] * P_hat[w, 0] + Rj[1, 1] * P_hat[w, 1] + Rj[1, 2] * P_hat[w, 2]
+                                w0 = r00 * P_hat[w, 0] + r01 * P_hat[w, 1] + r02 * P_hat[w, 2]
+                                w1 = r10 * P_hat[w, 0] + r11 * P_hat[w, 1] + r12 * P_hat[w, 2]
                                 xs[w] = px0 * w0 + px1 * w1 + px2 * zs[w]
                                 ys[w] = py0 * w0 + py1 * w1 + py2 * zs[w]
             if robust and adj_ptr.shape[0] == 0:  # every vertex may end a crossing edge
                 for v in range(nv):
                     if zs[v] > level:
-                        w0 = Rj[0, 0] * P_hat[v, 0] + Rj[0, 1] * P_hat[v, 1] + Rj[0, 2] * P_hat[v, 2]
-                        w1 = Rj[1, 0] * P_hat[v, 0] + Rj[1, 1] * P_hat[v, 1] + Rj[1, 2] * P_hat[v, 2]
+                        w0 = r00 * P_hat[v, 0] + r01 * P_hat[v, 1] + r02 * P_hat[v, 2]
+                        w1 = r10 * P_hat[v, 0] + r11 * P_hat[v, 1] + r12 * P_hat[v, 2]
                         xs[v] = px0 * w0 + px1 * w1 + px2 * zs[v]
                         ys[v] = py0 * w0 + py1 * w1 + py2 * zs[v]
             if robust and adj_ptr.shape[0] > 0:
@@ -570,14 +569,17 @@ def _fill_columns(
             x_lo -= r
             x_hi += r
             y_lo -= r
-            q_x = 0.0
-            q_y = 0.0
-            c_x = 0.0
-            for a in range(3):
-                qa = Rj[a, 0] * center[0] + Rj[a, 1] * center[1] + Rj[a, 2] * center[2]
-                q_x += plane_x[a] * qa
-                q_y += plane_y[a] * qa
-                c_x += plane_x[a] * (Rj[a, 0] * com[0] + Rj[a, 1] * com[1] + Rj[a, 2] * com[2])
+            # The grasp centre and the centre of mass in the pivot plane (sums in the
+            # order of a loop over the world axes from 0.0).
+            q0 = r00 * center[0] + r01 * center[1] + r02 * center[2]
+            q1 = r10 * center[0] + r11 * center[1] + r12 * center[2]
+            q2 = r20 * center[0] + r21 * center[1] + r22 * center[2]
+            q_x = ((0.0 + px0 * q0) + px1 * q1) + px2 * q2
+            q_y = ((0.0 + py0 * q0) + py1 * q1) + py2 * q2
+            c_x = (
+                (0.0 + px0 * (r00 * com[0] + r01 * com[1] + r02 * com[2]))
+                + px1 * (r10 * com[0] + r11 * com[1] + r12 * com[2])
+            ) + px2 * (r20 * com[0] + r21 * com[1] + r22 * com[2])
             # mechanics.stable_pivot: condition (3) with margins, a lever of at least
             # lever_margin and a table normal force of at most max_force weights.
             lever_r = (q_x - grasp_margin) - x_hi
@@ -605,37 +607,44 @@ def _fill_columns(
                     t_need = math.asin((dz_plane + hh) / rr) - math.atan2(hh, lever)
         basic[j] = st
         tneed[j] = t_need if st else _INF
-        _feasible_rows(j, h, d, nr, goal_set, band, low_off, free_table, goal_lookup, base, row_lo,
-                       clearance, z_min, z_max, hausdorff, feasible, goal_cells)  # fmt: skip
+    _feasible_rows(j_lo, j_hi, heights, d, band, low_off, free_table, goal_lookup, base, row_lo,
+                   clearance, z_min, z_max, hausdorff, feasible, goal_cells)  # fmt: skip
 
 
 @njit(cache=True)
 def _feasible_rows(
-    j, h, d, nr, goal_set, band, low_off, free_table, goal_lookup, base, row_lo, clearance, z_min, z_max,
+    j_lo, j_hi, heights, d, band, low_off, free_table, goal_lookup, base, row_lo, clearance, z_min, z_max,
     hausdorff, feasible, goal_cells,
 ):  # fmt: skip
-    """Column j's usable cells (and goal cells) from its gripper height ``h``: within the
-    workspace height, the tilt band, clear of the table and of the object."""
-    if not (h >= z_min - 1e-12 and h + hausdorff <= z_max + 1e-12):
-        feasible[j, :] = False
-        if goal_set:
-            goal_cells[j, :] = False
-        return
-    # The tables' entry of row 0, then one per row: the tables are given twice over
-    # (720,), so that the rows never wrap around; no branch in the loop.
-    k = (base + (row_lo - 180) - d * j) % 360
+    """Columns ``j_lo .. j_hi - 1``'s usable cells (and goal cells) from their gripper
+    heights ``heights[j]``: within the workspace height, the tilt band, clear of the
+    table and of the object."""
+    goal_set = goal_cells.shape[0] > 0
+    nr = feasible.shape[1]
     thr = clearance - 1e-12
-    if goal_set:
-        for i in range(nr):
-            ok = band[i] & (h + low_off[i] >= thr) & free_table[k + i]
-            feasible[j, i] = ok
-            goal_cells[j, i] = ok & goal_lookup[k + i]
-    else:
-        for i in range(nr):
-            feasible[j, i] = band[i] & (h + low_off[i] >= thr) & free_table[k + i]
+    for j in range(j_lo, j_hi):
+        h = heights[j]
+        if not (h >= z_min - 1e-12 and h + hausdorff <= z_max + 1e-12):
+            for i in range(nr):
+                feasible[j, i] = False
+            if goal_set:
+                for i in range(nr):
+                    goal_cells[j, i] = False
+            continue
+        # The tables' entry of row 0, then one per row: the tables are given twice over
+        # (720,), so that the rows never wrap around; no branch in the loop.
+        k = (base + (row_lo - 180) - d * j) % 360
+        if goal_set:
+            for i in range(nr):
+                ok = band[i] & (h + low_off[i] >= thr) & free_table[k + i]
+                feasible[j, i] = ok
+                goal_cells[j, i] = ok & goal_lookup[k + i]
+        else:
+            for i in range(nr):
+                feasible[j, i] = band[i] & (h + low_off[i] >= thr) & free_table[k + i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _swing_ok(j, basic, tneed, max_turn, max_swing):
     """Whether column j may be pivoted through: the height error turns the object by at
     most ``max_turn`` there, or by at most ``max_swing`` with every column within that
@@ -722,16 +731,9 @@ def _release_code(
 
 
 @njit(cache=True)
-def _grown(pending):
-    """``pending`` (m, 4), the goal candidates set aside (column, row, total cost, angle),
-    in an array twice its size."""
-    grown = np.empty((2 * pending.shape[0], 4))
-    grown[: pending.shape[0]] = pending
-    return grown
-
-
-@njit(cache=True)
-def _settle(pending, n_pending, best, goal_set, R_col, R_f, F_f, known, step, row0, roll_args, release_args):
+def _settle(
+    pending, n_pending, best, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, roll_args, release_args
+):
     """Check the goal cells set aside (``pending[:n_pending]``: column, row, total cost,
     angle) cheapest first, in the order they were met among equal costs, until one checks
     out: it is the best of them, as it would have been had each been checked when met.
@@ -739,7 +741,10 @@ def _settle(pending, n_pending, best, goal_set, R_col, R_f, F_f, known, step, ro
     ``release_args`` are the trailing arguments of :func:`rolling_feasible` and
     :func:`_release_code` (``known`` is among the latter).
 
-    Returns (best, j, r, goal_psi, R_goal): j = -1 when none beat ``best``.
+    Returns (best, j, r, goal_psi): j = -1 when none beat ``best``; with a goal set,
+    ``R_goal`` (3, 3) is then overwritten with the placement turned to the path's yaw.
+    (Only numbers are returned: an array assigned within grid_search's column loop would
+    cost a reference count per row of every loop in it.)
     """
     col = -1
     R_t = np.eye(3)
@@ -764,7 +769,7 @@ def _settle(pending, n_pending, best, goal_set, R_col, R_f, F_f, known, step, ro
         if not goal_set:
             code, _ = rolling_feasible(R_col[j], R_f, F_f, *roll_args)
             if code == 0:
-                return total, j, r, pending[q, 3], R_f
+                return total, j, r, pending[q, 3]
             continue
         if j != col:  # the column's roll, as the sweep made it
             col = j
@@ -775,8 +780,21 @@ def _settle(pending, n_pending, best, goal_set, R_col, R_f, F_f, known, step, ro
             known[1] = 0
         code = _release_code(R_col[j], axis_t, angle_t, n_t, pending[q, 3], *release_args)
         if code == 0:
-            return total, j, r, float(r - row0), R_t
-    return best, -1, -1, 0.0, R_f
+            R_goal[:, :] = R_t
+            return total, j, r, float(r - row0)
+    return best, -1, -1, 0.0
+
+
+@njit(cache=True)
+def _settle_full(pending, best, j_goal, r_goal, goal_psi, R_goal, settle_args):
+    """:func:`_settle` of a full ``pending`` (a safety net: its room exceeds what can be set
+    aside between two settles). The path is the same as had they been settled later with
+    the rest: the later ones must then cost strictly less than the best of these, so among
+    equal costs the first met still wins, and the search's bound only tightens sooner."""
+    b, jj, rr, psi = _settle(pending, pending.shape[0], best, R_goal, *settle_args)
+    if jj >= 0:
+        return b, jj, rr, psi
+    return best, j_goal, r_goal, goal_psi
 
 
 @njit(cache=True)
@@ -984,7 +1002,11 @@ def grid_search(cells, geom, lim, start):
     # object turn, less roll), and settled cheapest first (:func:`_settle`) at columns
     # further apart (1, 2, 4, then every 8 after the first path) and at the end: a few
     # roll checks instead of tens, and a bound still tight enough to stop the sweep.
-    pending = np.empty((16, 4))
+    # Between two settles at most 8 columns set cells aside (one each for a single goal):
+    # room for 9. (Never reassigned: an array reassigned within the column loop costs a
+    # reference count per row of each loop in it. Were it full, settling then gives the
+    # same path: see _settle_full.)
+    pending = np.empty((9 * (nr if goal_set else 1) + 16, 4))
     n_pending = 0
     settle_at = J1
     gap = 1
@@ -1025,11 +1047,9 @@ def grid_search(cells, geom, lim, start):
         if j_goal >= 0 and settle_at == J1:
             settle_at = j  # the first path is known: settle from here on
         if n_pending > 0 and j >= settle_at:
-            b, jj, rr, psi, Rg = _settle(pending, n_pending, best, *settle_args)
+            b, jj, rr, psi = _settle(pending, n_pending, best, R_goal, *settle_args)
             if jj >= 0:
                 best, j_goal, r_goal, goal_psi = b, jj, rr, psi
-                if goal_set:
-                    R_goal[:, :] = Rg
             n_pending = 0
             gap = min(2 * gap, 8)
             settle_at = j + gap
@@ -1065,7 +1085,6 @@ def grid_search(cells, geom, lim, start):
             if not val and e < J1:
                 sstate[e] = 2
         stable[j] = sstate[j] == 1
-        fj = feasible[j]
         if j > 0:
             if stable[j - 1] and stable[j]:
                 for i in range(nr):
@@ -1074,21 +1093,34 @@ def grid_search(cells, geom, lim, start):
                         v = c[i - 1] + 1.0
                     if i < nr - 1 and c[i + 1] + 1.0 < v:
                         v = c[i + 1] + 1.0
-                    v = v if fj[i] else _INF
+                    v = v if feasible[j, i] else _INF
                     t[i] = v
                     pre[j, i] = v
             else:
                 for i in range(nr):
                     k = i - d
-                    v = c[k] + 1.0 if (0 <= k < nr and fj[i]) else _INF
+                    v = c[k] + 1.0 if (0 <= k < nr and feasible[j, i]) else _INF
                     t[i] = v
                     pre[j, i] = v
-            c, t = t, c
+            for i in range(nr):  # a copy, not a swap: no array is reassigned in the loop
+                c[i] = t[i]
         else:
             for i in range(nr):
                 pre[j, i] = c[i]
         if stable[j]:
-            cmin = _relax_post(c, fj, post[j])
+            # Turning the gripper within a pivot column: c relaxed in place along runs of
+            # feasible rows (one degree per row, both ways), and written to post too.
+            for i in range(1, nr):
+                if feasible[j, i] and feasible[j, i - 1] and c[i - 1] + 1.0 < c[i]:
+                    c[i] = c[i - 1] + 1.0
+            cmin = c[nr - 1]
+            post[j, nr - 1] = cmin
+            for i in range(nr - 2, -1, -1):
+                if feasible[j, i] and feasible[j, i + 1] and c[i + 1] + 1.0 < c[i]:
+                    c[i] = c[i + 1] + 1.0
+                post[j, i] = c[i]
+                if c[i] < cmin:
+                    cmin = c[i]
         else:
             cmin = _INF
             for i in range(nr):
@@ -1123,7 +1155,10 @@ def grid_search(cells, geom, lim, start):
             reached += 1
             if j_goal >= 0:  # a path is known: better ones are checked at the end
                 if n_pending == pending.shape[0]:
-                    pending = _grown(pending)
+                    best, j_goal, r_goal, goal_psi = _settle_full(
+                        pending, best, j_goal, r_goal, goal_psi, R_goal, settle_args
+                    )
+                    n_pending = 0
                 pending[n_pending, 0] = j
                 pending[n_pending, 1] = r
                 pending[n_pending, 2] = total0 + roll0
@@ -1170,7 +1205,10 @@ def grid_search(cells, geom, lim, start):
                         reached += 1
                         theta = theta0 + (i - row0) - d * j
                         if n_pending == pending.shape[0]:
-                            pending = _grown(pending)
+                            best, j_goal, r_goal, goal_psi = _settle_full(
+                                pending, best, j_goal, r_goal, goal_psi, R_goal, settle_args
+                            )
+                            n_pending = 0
                         pending[n_pending, 0] = j
                         pending[n_pending, 1] = i
                         pending[n_pending, 2] = c[i] + roll_t
@@ -1207,11 +1245,9 @@ def grid_search(cells, geom, lim, start):
                 R_goal[:, :] = R_t
             break
     if n_pending > 0:  # the goal cells set aside: the best of them, if one beats the path known
-        b, jj, rr, psi, Rg = _settle(pending, n_pending, best, *settle_args)
+        b, jj, rr, psi = _settle(pending, n_pending, best, R_goal, *settle_args)
         if jj >= 0:
             best, j_goal, r_goal, goal_psi = b, jj, rr, psi
-            if goal_set:
-                R_goal[:, :] = Rg
     return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal, last
 
 
