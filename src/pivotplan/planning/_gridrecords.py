@@ -116,7 +116,7 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
 def _compile() -> None:
     """Call every kernel the planner calls from Python once, on tiny inputs of its
     argument types (the kernels they call are compiled with them)."""
-    from ._gridsearch import one_grasp_search, start_columns, yaw_towards
+    from ._gridsearch import pivot_search, start_columns, yaw_towards
     from ._positions import held_motion, quaternions_from_matrices, table_positions
 
     eye = np.eye(3)
@@ -124,10 +124,10 @@ def _compile() -> None:
     none = np.zeros(0, dtype=np.int64)
     grasp = (v3, v3, v3, np.zeros(3), np.zeros((1, 3)), np.ones(360, dtype=bool))
     obj = (np.zeros((1, 3)), np.zeros((1, 2), dtype=np.int64), np.zeros(3), none, none, np.zeros((1, 3)))
-    states = (v3, v3, v3, 1.0, eye, eye, eye, eye, eye, 0.0, 0.0)
     limits = (0.5, 0.9, 0.0, -1.0, 1.0, 0.0, True, 0.0, 0.0, 0.0, 0.0, np.inf, 0.0, 0.1, 0.2, 0.1)
     no_columns = (np.zeros(0), np.zeros(0, dtype=bool), np.zeros(0))
-    one_grasp_search(grasp, obj, states, (np.zeros(0, dtype=bool),) * 2, limits, 2, 0.1, 1e-9, no_columns)
+    no_table = np.zeros(0, dtype=bool)
+    pivot_search(grasp, obj, eye, eye, eye, eye, (no_table, no_table), limits, 2, 0.1, 1e-9, no_columns)
     columns = start_columns(grasp, obj, v3, v3, v3, 1.0, eye, limits)
     assert columns[0].shape == (360,)
     yaw_towards(eye, eye)

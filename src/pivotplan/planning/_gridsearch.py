@@ -1788,3 +1788,75 @@ def one_grasp_search(grasp, obj, states, tables, lim, J, step, clear_of_edges, c
     if not ok:  # an inconsistent cost table (a bug): said by the caller
         return -1, none3, none3, nobool, 0.0, reached, code2, any_stable, gravity_ok
     return 0, R_obj, R_grp, rolls, rotation, reached, code2, any_stable, gravity_ok
+
+
+@njit(cache=True)
+def pivot_search(grasp, obj, R_s, G_s, R_f, G_f, tables, lim, J, step, clear_of_edges, columns):
+    """:func:`one_grasp_search` from the start and goal rotations themselves: the grasp
+    axis in the world, its pivot plane (``mechanics.pivot_plane``) and the relative angles
+    (``GraspFrame.angle``) made here, as ``pivoting.plan_pivoting`` made them.
+
+    Parameters
+    ----------
+    grasp, obj, tables, lim, J, step, clear_of_edges, columns
+        As :func:`one_grasp_search`.
+    R_s, G_s : (3, 3) float
+        Start object-to-world and gripper-to-world rotations (the gripper on the grasp).
+    R_f : (3, 3) float
+        Goal object rotation.
+    G_f : (3, 3) float, or (0, 3) with a goal table
+        Goal gripper rotation.
+
+    Returns
+    -------
+    As :func:`one_grasp_search`, and ``theta_s, theta_f`` (degrees).
+    """
+    x_obj, ref, side = grasp[0], grasp[1], grasp[2]
+    n = np.empty(3)
+    for a in range(3):
+        n[a] = R_s[a, 0] * x_obj[0] + R_s[a, 1] * x_obj[1] + R_s[a, 2] * x_obj[2]
+    # pivot_plane(n): x = unit(n x Z), y = unit(Z - (Z.n) n), s = |n x Z|.
+    cx, cy = n[1], -n[0]  # n x (0, 0, 1)
+    s = math.sqrt(cx * cx + cy * cy)
+    plane_x = np.array([1.0, 0.0, 0.0])
+    plane_y = np.array([0.0, 1.0, 0.0])
+    plane_s = 0.0
+    if s >= 1e-9:
+        plane_x[0], plane_x[1], plane_x[2] = cx / s, cy / s, 0.0
+        y0, y1, y2 = -n[2] * n[0], -n[2] * n[1], 1.0 - n[2] * n[2]
+        ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+        plane_y[0], plane_y[1], plane_y[2] = y0 / ny, y1 / ny, y2 / ny
+        plane_s = s
+    theta_s = math.degrees(_relative_angle(R_s, G_s, ref, side))
+    goal_set = tables[1].shape[0] > 0
+    F_f = np.eye(3)
+    theta_f = theta_s
+    G_use = np.empty((0, 3))
+    if not goal_set:
+        if G_f.shape[0] != 3:
+            raise ValueError("pivot_search: a goal pose needs its gripper rotation G_f (3, 3)")
+        _matmul3_ta(R_f, G_f, F_f)
+        theta_f = math.degrees(_relative_angle(R_f, G_f, ref, side))
+        G_use = G_f
+    states = (n, plane_x, plane_y, plane_s, R_s, G_s, R_f, F_f, G_use, theta_s, theta_f)
+    code, R_obj, R_grp, rolls, rotation, reached, code2, any_stable, gravity_ok = one_grasp_search(
+        grasp, obj, states, tables, lim, J, step, clear_of_edges, columns
+    )
+    return code, R_obj, R_grp, rolls, rotation, reached, code2, any_stable, gravity_ok, theta_s, theta_f
+
+
+@njit(cache=True)
+def _matmul3_ta(A, B, out):
+    """``out = A.T @ B`` for 3x3 matrices, unrolled."""
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = A[0, r] * B[0, c] + A[1, r] * B[1, c] + A[2, r] * B[2, c]
+
+
+@njit(cache=True)
+def _relative_angle(R_obj, G, ref, side):
+    """``GraspFrame.angle(R_obj.T @ G)``: the gripper's relative angle on the grasp, radians."""
+    z0 = R_obj[0, 0] * G[0, 2] + R_obj[1, 0] * G[1, 2] + R_obj[2, 0] * G[2, 2]
+    z1 = R_obj[0, 1] * G[0, 2] + R_obj[1, 1] * G[1, 2] + R_obj[2, 1] * G[2, 2]
+    z2 = R_obj[0, 2] * G[0, 2] + R_obj[1, 2] * G[1, 2] + R_obj[2, 2] * G[2, 2]
+    return math.atan2(z0 * side[0] + z1 * side[1] + z2 * side[2], z0 * ref[0] + z1 * ref[1] + z2 * ref[2])

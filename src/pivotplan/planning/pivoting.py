@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mechanics import pivot_plane
 from .onegrasp import GraspFrame, Limits, Motion, OneGraspResult
 
 __all__ = ["exact_goal_reached", "plan_pivoting"]
@@ -64,41 +63,25 @@ def plan_pivoting(
     -------
     OneGraspResult
     """
-    from ._gridsearch import one_grasp_search  # compiled
+    from ._gridsearch import pivot_search  # compiled
 
-    n = R_s @ gf.x_obj
-    plane = pivot_plane(n)
-    theta_s = float(np.degrees(gf.angle(R_s.T @ G_s)))
-    if goal_table is None:
-        F_f = R_f.T @ G_f
-        theta_f = float(np.degrees(gf.angle(F_f)))
-    else:
-        F_f = np.eye(3)
-        theta_f = theta_s
-    states = (
-        _matrix(n),
-        _matrix(plane.x),
-        _matrix(plane.y),
-        float(plane.s),
-        _matrix(R_s),
-        _matrix(G_s),
-        _matrix(R_f),
-        _matrix(F_f),
-        _NONE if goal_table is not None or G_f is None else _matrix(G_f),
-        theta_s,
-        theta_f,
-    )
-    tables = (_table(start_table), _table(goal_table))
-    code, R_obj, R_grp, rolls, rotation, reached, code2, any_stable, gravity_ok = one_grasp_search(
-        gf.kernel_grasp,
-        ctx.kernel_object,
-        states,
-        tables,
-        lim.kernel_limits,
-        int(lim.max_turn_deg),
-        _DEG,
-        _CLEAR_OF_EDGES,
-        _NO_COLUMNS if start_columns is None else start_columns,
+    # The grasp axis in the world, its pivot plane (mechanics.pivot_plane) and the
+    # relative angles (GraspFrame.angle) are made by the kernel.
+    code, R_obj, R_grp, rolls, rotation, reached, code2, any_stable, gravity_ok, theta_s, theta_f = (
+        pivot_search(
+            gf.kernel_grasp,
+            ctx.kernel_object,
+            _matrix(R_s),
+            _matrix(G_s),
+            _matrix(R_f),
+            _NONE if goal_table is not None or G_f is None else _matrix(G_f),
+            (_table(start_table), _table(goal_table)),
+            lim.kernel_limits,
+            int(lim.max_turn_deg),
+            _DEG,
+            _CLEAR_OF_EDGES,
+            _NO_COLUMNS if start_columns is None else start_columns,
+        )
     )
     if code == 0:
         modes = tuple(map(_MODE_BY_ROLL.__getitem__, rolls.tolist()))
