@@ -20,7 +20,7 @@ import numpy as np
 # friction or contact would make it one.
 SLIDE_MIN_RATIO = 0.25
 
-__all__ = ["Placed", "place_carry", "place_on_table"]
+__all__ = ["Placed", "place_carry", "place_on_table", "table_object"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,36 +36,28 @@ def place_on_table(
     ctx,
     gf,
     R_obj: np.ndarray,
-    modes: tuple[str, ...],
+    pivot: np.ndarray,
     start_xy: np.ndarray,
-    *,
-    workspace_min: np.ndarray,
-    workspace_max: np.ndarray,
-    friction: float | tuple[float, float],
-    hausdorff: float,
-    robust: bool,
-    slide_step: float,
-    tie: float = 0.0,
-    pivot: np.ndarray | None = None,
+    lim,
 ) -> Placed:
     """Object and gripper positions for pivot/roll states resting on the table.
 
     Parameters
     ----------
+    ctx : PlanningContext
+        Gives the real hull and P^, the workspace box (``workspace_min``,
+        ``workspace_max``) and ``slide_step``, the largest gripper move towards the
+        workspace centre per sliding state (metres).
+    gf : GraspFrame
     R_obj : (n, 3, 3) float
         Object-to-world rotations.
-    modes : tuple of str
+    pivot : (n,) bool
+        Whether the motion arriving at state k is a pivot (``modes[k] == "pivot"``).
     start_xy : (2,) float
         Gripper xy at state 0.
-    friction : float or (lo, hi)
-        Table friction, or the interval it is known within (a slide must be possible
-        for every value in it).
-    slide_step : float
-        Largest gripper move towards the workspace centre per sliding state, metres.
-    tie : float
-        Height band within which points count as touching the table, metres.
-    pivot : (n,) bool, optional
-        ``modes[k] == "pivot"``, when the caller has it.
+    lim : Limits
+        Gives the table friction interval (a slide must be possible for every value in
+        it), the Hausdorff bound of P^, robustness and the contact tie (metres).
     """
     from ._positions import table_positions  # compiled
 
@@ -74,32 +66,33 @@ def place_on_table(
     # checker also sees on the table. The stability tests use the wide ``tie``.
     # pivot[k]: the motion from state k - 1 to k may slide, judged (Theorem 2, robustly)
     # at the state it starts from.
-    pivot = np.array(modes, dtype=object) == "pivot" if pivot is None else np.array(pivot, dtype=bool)
+    pivot = np.array(pivot, dtype=bool)
     pivot[0] = False
-    mu_lo, mu_hi = _friction_interval(friction)
-    hull_ptr, hull_idx = ctx.hull_adjacency
+    hull, corner_tie, hull_ptr, hull_idx, P_hat, edges, centre, slide_step, ws_min, ws_max = ctx.table_object
+    hausdorff, robust, tie, mu_lo, mu_hi = lim.kernel_table
+    grasp = gf.kernel_grasp  # (x_obj, ref, side, center, ...), writable float copies
     t, gripper, out = table_positions(
         np.ascontiguousarray(R_obj),
         pivot,
-        ctx.hull_vertices,
-        1e-9 * float(ctx.diagonal),
+        hull,
+        corner_tie,
         hull_ptr,
         hull_idx,
-        np.ascontiguousarray(gf.x_obj, dtype=float),
-        np.ascontiguousarray(gf.center, dtype=float),
-        ctx.simplified_vertices,
-        ctx.simplified_edges,
-        float(hausdorff),
-        bool(robust),
-        float(tie),
-        float(mu_lo),
-        float(mu_hi),
+        grasp[0],
+        grasp[3],
+        P_hat,
+        edges,
+        hausdorff,
+        robust,
+        tie,
+        mu_lo,
+        mu_hi,
         SLIDE_MIN_RATIO,
-        np.ascontiguousarray((workspace_min[:2] + workspace_max[:2]) / 2.0, dtype=float),
-        float(slide_step),
+        centre,
+        slide_step,
         np.ascontiguousarray(start_xy, dtype=float),
-        np.ascontiguousarray(workspace_min, dtype=float),
-        np.ascontiguousarray(workspace_max, dtype=float),
+        ws_min,
+        ws_max,
     )
     if out >= 0:
         return Placed(
@@ -109,6 +102,28 @@ def place_on_table(
             f"(at {np.round(gripper[out], 4).tolist()})",
         )
     return Placed(t, gripper)
+
+
+def table_object(ctx) -> tuple:
+    """What :func:`place_on_table` reads of a context, as the kernel takes it (made once
+    per context): ``(hull (m, 3), corner band (metres), hull adjacency (2 arrays), P^
+    (k, 3), its edges (e, 2), workspace centre xy (2,), slide step (metres), workspace
+    min and max (3,))``."""
+    hull_ptr, hull_idx = ctx.hull_adjacency
+    ws_min = np.ascontiguousarray(ctx.workspace_min, dtype=float)
+    ws_max = np.ascontiguousarray(ctx.workspace_max, dtype=float)
+    return (
+        ctx.hull_vertices,
+        1e-9 * float(ctx.diagonal),
+        hull_ptr,
+        hull_idx,
+        ctx.simplified_vertices,
+        ctx.simplified_edges,
+        np.ascontiguousarray((ws_min[:2] + ws_max[:2]) / 2.0),
+        float(ctx.slide_step),
+        ws_min,
+        ws_max,
+    )
 
 
 def _friction_interval(friction: float | tuple[float, float]) -> tuple[float, float]:

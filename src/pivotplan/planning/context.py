@@ -13,6 +13,7 @@ from ..model.cache import default_cache_dir
 from ..model.grasps import GraspSet
 from ..model.regrasp import gripper_table_clearance, gripper_tilt
 from ._gridrecords import warm_up
+from .cartesian import table_object
 from .mechanics import CONTACT_TIE_FRACTION, hull_edges, pivot_plane
 from .onegrasp import GraspFrame, Limits
 from .reach import ArmReach
@@ -93,6 +94,7 @@ class PlanningContext:
         # used (in the replay a soup can released on its side rolled away with its centre
         # of mass 1.2 mm off).
         self.placement_ok = np.array([p.margin > self.com_margin for p in model.placements], dtype=bool)
+        self.table_object = table_object(self)  # what the Cartesian level's kernel reads
         self._frames: dict = {}
         self._usable_tilts: dict = {}  # (placement, grasp) -> usable_tilt
         self._adhoc: list[GraspFrame] = []

@@ -192,6 +192,13 @@ class Limits:
             float(self.min_gravity_share),
         )
 
+    @functools.cached_property
+    def kernel_table(self) -> tuple[float, bool, float, float, float]:
+        """``(hausdorff, robust, contact_tie, friction lo, friction hi)`` as
+        ``cartesian.place_on_table`` hands them to its kernel, made once."""
+        lo, hi = self.friction_range
+        return float(self.hausdorff), bool(self.robust), float(self.contact_tie), float(lo), float(hi)
+
 
 def tilt_of(R_grp: np.ndarray) -> np.ndarray:
     """Tilt (radians) of gripper-to-world rotations ``(n, 3, 3)``: angle of z from -Z."""

@@ -278,21 +278,8 @@ class RegraspSearch:
             return Segment(
                 gf, m.R_obj[idx], m.R_grp[idx], placed.object_pos, placed.gripper_pos, modes, lifts=1
             )
-        placed = place_on_table(
-            ctx,
-            gf,
-            m.R_obj,
-            m.modes,
-            start_xy,
-            workspace_min=ctx.workspace_min,
-            workspace_max=ctx.workspace_max,
-            friction=lim.friction_range,
-            hausdorff=lim.hausdorff,
-            robust=lim.robust,
-            slide_step=ctx.slide_step,
-            tie=lim.contact_tie,
-            pivot=m.pivot,
-        )
+        pivot = np.array(m.modes) == "pivot" if m.pivot is None else m.pivot
+        placed = place_on_table(ctx, gf, m.R_obj, pivot, start_xy, lim)
         if placed.reason:
             return placed.reason
         assert placed.object_pos is not None and placed.gripper_pos is not None  # no reason: placed
