@@ -23,7 +23,7 @@ from numba import njit
 
 _INF = np.inf
 #: Columns filled per call of _fill_columns (a call costs about 0.3 us of reference counting).
-_BLOCK = 8
+_BLOCK = 16
 #: cos and sin of the grid rows' angles, -180 .. 179 degrees (a screen; see grid_rows).
 _ROW_COS = np.cos(np.radians(np.arange(360) - 180.0))
 _ROW_SIN = np.sin(np.radians(np.arange(360) - 180.0))
@@ -1860,3 +1860,47 @@ def _relative_angle(R_obj, G, ref, side):
     z1 = R_obj[0, 1] * G[0, 2] + R_obj[1, 1] * G[1, 2] + R_obj[2, 1] * G[2, 2]
     z2 = R_obj[0, 2] * G[0, 2] + R_obj[1, 2] * G[1, 2] + R_obj[2, 2] * G[2, 2]
     return math.atan2(z0 * side[0] + z1 * side[1] + z2 * side[2], z0 * ref[0] + z1 * ref[1] + z2 * ref[2])
+
+
+@njit(cache=True)
+def end_pose(R_obj, G, grasp):
+    """A problem's end on its grasp: the gripper rotation turned exactly onto the grasp
+    axis, its relative angle, tilt and whether that angle is collision-free
+    (``planner._problem_ends``'s arithmetic, compiled).
+
+    Parameters
+    ----------
+    R_obj, G : (3, 3) float
+        Object-to-world and (given) gripper-to-world rotations.
+    grasp : tuple
+        ``GraspFrame.kernel_grasp``.
+
+    Returns
+    -------
+    G_snap : (3, 3) float
+        Columns ``x = R_obj x_obj``, ``y = z x x``, ``z = unit(g - (g.x) x)`` with ``g``
+        the given gripper z.
+    theta_deg : float
+        ``degrees(GraspFrame.angle(R_obj.T @ G_snap))``.
+    tilt : float
+        Angle of the gripper's z from straight down, radians.
+    free : bool
+        ``GraspFrame.free_at(theta_deg)``.
+    """
+    x_obj, ref, side, free = grasp[0], grasp[1], grasp[2], grasp[5]
+    x = np.empty(3)
+    for a in range(3):
+        x[a] = R_obj[a, 0] * x_obj[0] + R_obj[a, 1] * x_obj[1] + R_obj[a, 2] * x_obj[2]
+    gx = G[0, 2] * x[0] + G[1, 2] * x[1] + G[2, 2] * x[2]
+    z0, z1, z2 = G[0, 2] - gx * x[0], G[1, 2] - gx * x[1], G[2, 2] - gx * x[2]
+    nz = math.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
+    z0, z1, z2 = z0 / nz, z1 / nz, z2 / nz
+    out = np.empty((3, 3))
+    out[0, 0], out[1, 0], out[2, 0] = x[0], x[1], x[2]
+    out[0, 1] = z1 * x[2] - z2 * x[1]
+    out[1, 1] = z2 * x[0] - z0 * x[2]
+    out[2, 1] = z0 * x[1] - z1 * x[0]
+    out[0, 2], out[1, 2], out[2, 2] = z0, z1, z2
+    theta_deg = math.degrees(_relative_angle(R_obj, out, ref, side))
+    tilt = math.acos(min(1.0, max(-1.0, -z2)))
+    return out, theta_deg, tilt, _free_at(free, theta_deg)

@@ -23,12 +23,14 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
             # Two free waypoints: the gripper backs off the grasp it leaves, along its
             # approach axis, and comes in to the next one; the object rests.
             prev = segments[k - 1]
-            G = np.concatenate([prev.R_grp[-1:], seg.R_grp[:1]])
-            p = np.concatenate([prev.grp_pos[-1:], seg.grp_pos[:1]])
-            R_obj.append(prev.R_obj[[-1, -1]])
-            obj_pos.append(prev.obj_pos[[-1, -1]])
-            R_grp.append(G)
-            grp_pos.append(p - retreat * G[:, :, 2])
+            G_prev, G_next = prev.R_grp[-1:], seg.R_grp[:1]
+            R_obj += (prev.R_obj[-1:], prev.R_obj[-1:])
+            obj_pos += (prev.obj_pos[-1:], prev.obj_pos[-1:])
+            R_grp += (G_prev, G_next)
+            grp_pos += (
+                prev.grp_pos[-1:] - retreat * G_prev[:, :, 2],
+                seg.grp_pos[:1] - retreat * G_next[:, :, 2],
+            )
             modes += ["free", "free"]
             names += [None, None]
         R_obj.append(seg.R_obj)
@@ -39,9 +41,7 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
         names += [seg.gf.key] * len(seg.modes)
     if status is PlanStatus.SOLVED and segments:
         n = len(modes)
-        from ._positions import quaternions_from_matrices  # quaternion_from_matrix, compiled
-
-        q = quaternions_from_matrices(np.concatenate(R_obj + R_grp))  # object, then gripper
+        q = _kernels().quaternions_from_matrices(np.concatenate(R_obj + R_grp))  # object, then gripper
         waypoints: WaypointTable | tuple = WaypointTable(
             tuple(modes), tuple(names), np.concatenate(obj_pos), q[:n], np.concatenate(grp_pos), q[n:]
         )
@@ -111,8 +111,7 @@ def _header(ctx, model, tilt_deg: float) -> tuple[dict, dict]:
 def motion_stats(segments) -> tuple[float, float]:
     """Gripper rotation (degrees) and translation (metres) while the object is held,
     leaving out the straight lifts and descents of pick-and-place (as the paper does)."""
-    from ._positions import held_motion  # compiled
-
+    held_motion = _kernels().held_motion  # compiled
     rot = trans = 0.0
     for seg in segments:
         G, p = np.ascontiguousarray(seg.R_grp), np.ascontiguousarray(seg.grp_pos)
@@ -120,3 +119,11 @@ def motion_stats(segments) -> tuple[float, float]:
         rot += r
         trans += t
     return rot, trans
+
+
+def _kernels():
+    """The compiled :mod:`._positions` (quaternion_from_matrix and the held-motion sums),
+    imported when first needed: reading a plan file needs no numba."""
+    from . import _positions
+
+    return _positions

@@ -15,12 +15,11 @@ import time
 import numpy as np
 
 from ..errors import SettingsError
-from ..geometry.rotations import cross3
 from ..plans.planfile import Plan, PlanStatus
 from ..plans.problem import Problem
 from .assemble import build_plan
 from .context import PlanningContext
-from .onegrasp import GraspFrame, Limits
+from .onegrasp import Limits
 from .regrasp_search import EndPose, RegraspSearch, shortest_path
 from .settings import PLANNERS, PlannerSettings
 
@@ -110,19 +109,6 @@ def _arm_refusal(ctx: PlanningContext, search: RegraspSearch, plan: Plan, path: 
     return (min(a, b), max(a, b))
 
 
-def _snap_gripper(R_obj: np.ndarray, G: np.ndarray, gf: GraspFrame) -> np.ndarray:
-    """The gripper rotation (3, 3) turned exactly onto the grasp axis (x) of ``gf``."""
-    x = R_obj @ gf.x_obj
-    g = G[:, 2]
-    z = g - (g @ x) * x
-    z /= math.sqrt(z.dot(z))  # np.linalg.norm's arithmetic, without its overhead
-    out = np.empty((3, 3))
-    out[:, 0] = x
-    out[:, 1] = cross3(z, x)
-    out[:, 2] = z
-    return out
-
-
 def _problem_ends(ctx: PlanningContext, problem: Problem, lim: Limits, tilt_deg: float):
     """The problem's two ends as :class:`EndPose`, or ``(status, reason)`` when they cannot be used."""
     width_max = ctx.model.gripper.max_opening
@@ -139,21 +125,25 @@ def _problem_ends(ctx: PlanningContext, problem: Problem, lim: Limits, tilt_deg:
         gf_f = ctx.match_grasp(problem.final.p1, problem.final.p2)
     except (ValueError, FloatingPointError) as exc:  # pragma: no cover - defensive
         return PlanStatus.ERROR, f"cannot use the problem's grasps: {exc}"
-    ends = []
+    from ._gridsearch import end_pose  # compiled
+
+    ends, checks = [], []
     for st, gf in ((problem.initial, gf_i), (problem.final, gf_f)):
         R = np.array(st.R_obj2world)  # writable: the compiled kernels are typed on it
-        # Snap the gripper exactly onto the grasp axis (the file allows a 1 degree slack).
-        G = _snap_gripper(R, st.R_grp2world, gf)
-        ends.append(EndPose(R, G, gf, math.degrees(gf.angle(R.T @ G))))
-    for e, which in zip(ends, ("initial", "final"), strict=True):
-        tilt = math.acos(min(1.0, max(-1.0, -float(e.R_grip2world[2, 2]))))  # tilt_of, one rotation
+        # Snap the gripper exactly onto the grasp axis (the file allows a 1 degree slack),
+        # its relative angle, its tilt and whether that angle is free (GraspFrame.angle,
+        # tilt_of and GraspFrame.free_at in one call).
+        G, theta_deg, tilt, free = end_pose(R, np.array(st.R_grp2world), gf.kernel_grasp)
+        ends.append(EndPose(R, G, gf, theta_deg))
+        checks.append((tilt, free))
+    for (tilt, free), which in zip(checks, ("initial", "final"), strict=True):
         if tilt > lim.tilt + 1e-6:
             return (
                 PlanStatus.INFEASIBLE,
                 f"the {which} gripper orientation is tilted {math.degrees(tilt):.1f} degrees, "
                 f"over the limit of {tilt_deg:g}",
             )
-        if not bool(e.grasp.free_at(e.theta_deg)):
+        if not free:
             return PlanStatus.INFEASIBLE, f"the {which} gripper collides with the object"
     if ctx.reach is not None:
         why = _initial_out_of_reach(ctx, ends[0])
