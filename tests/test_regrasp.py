@@ -94,3 +94,50 @@ def test_horizontal_grasps_on_a_cube_at_zero_tilt():
         assert np.all(graph.min_tilt[v, ~horizontal] > np.radians(80))
     # Cube faces opposite each other share two horizontal grasps; at tilt 0 all pairs connect.
     assert graph.connectivity(np.radians(1)).sum() == 6 * 5
+
+
+def test_shortest_path_matches_a_search_over_the_sorted_edges(rng):
+    # The regrasp search's breadth-first path, from neighbour lists kept across searches
+    # and edges removed one by one, is the path of a search that walks the sorted edge
+    # list each time (the order that decides between paths of equal length).
+    from collections import deque
+
+    from pivotplan.planning.regrasp_search import neighbours, shortest_path
+
+    def by_sorted_edges(adjacency, removed, start, goal, n):
+        nbr = {k: [] for k in range(n)}
+        for a, b in sorted(adjacency):
+            if (a, b) not in removed:
+                nbr[a].append(b)
+                nbr[b].append(a)
+        prev, queue = {start: None}, deque([start])
+        while queue:
+            u = queue.popleft()
+            if u == goal:
+                path = [u]
+                while prev[path[-1]] is not None:
+                    path.append(prev[path[-1]])
+                return path[::-1]
+            for w in nbr[u]:
+                if w not in prev:
+                    prev[w], _ = u, queue.append(w)
+        return None
+
+    paths = 0
+    for _ in range(200):
+        n = int(rng.integers(3, 12))
+        pairs = [(a, b) for a in range(n) for b in range(a + 1, n) if rng.random() < 0.3]
+        adjacency = {e: [] for e in rng.permutation(len(pairs)).tolist() for e in [pairs[e]]} if pairs else {}
+        nbr = neighbours(adjacency, n)
+        removed: set = set()
+        start, goal = n - 2, n - 1
+        while True:
+            want = by_sorted_edges(adjacency, removed, start, goal, n)
+            assert shortest_path(adjacency, removed, start, goal, n, nbr) == want
+            assert shortest_path(adjacency, removed, start, goal, n) == want
+            if want is None:
+                break
+            paths += 1
+            a, b = want[len(want) // 2 - 1], want[len(want) // 2]
+            removed.add((min(a, b), max(a, b)))
+    assert paths > 100  # the case is not vacuous

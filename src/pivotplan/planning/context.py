@@ -100,6 +100,7 @@ class PlanningContext:
         self._adhoc: list[GraspFrame] = []
         self._collider: ObjectCollider | None = None
         self._edges: dict = {}
+        self._neighbours: dict = {}
         self._components: dict = {}
         self._grasp_index: dict | None = None
         self._min_usable_tilt: np.ndarray | None = None
@@ -339,6 +340,18 @@ class PlanningContext:
                     label[label == max(la, lb)] = min(la, lb)
             self._components[key] = label
         return self._components[key]
+
+    def placement_neighbours(self, tilt_limit_deg: float, same_angle: bool) -> list:
+        """Each placement's neighbours in :meth:`placement_edges`, in increasing order
+        (lists shared by the callers: copy one to change it), cached alike."""
+        key = (float(tilt_limit_deg), bool(same_angle))
+        nbr = self._neighbours.get(key)
+        if nbr is None:
+            from .regrasp_search import neighbours
+
+            edges = self.placement_edges(tilt_limit_deg, same_angle)
+            nbr = self._neighbours[key] = neighbours(edges, len(self.model.placements))
+        return nbr
 
     def placement_edges(self, tilt_limit_deg: float, same_angle: bool) -> dict:
         """Edges between placements and their grasps, cached per tilt limit and planner."""

@@ -69,14 +69,13 @@ def plan(
         return finish(*ends)
     initial, final = ends
     search = RegraspSearch(ctx, planner, lim, initial, final)
-    adjacency = _regrasp_graph(ctx, search, tilt_deg)
+    adjacency, nbr = _regrasp_graph(ctx, search, tilt_deg)
     if not _joined(ctx, search, adjacency, tilt_deg):  # no path at all: say so now
         return finish(PlanStatus.INFEASIBLE, _why_infeasible(search, {}, tilt_deg))
     removed: set[tuple[int, int]] = set()
     n_nodes = search.FINAL + 1
-    edges = sorted(adjacency)
     while not search.exhausted:
-        path = shortest_path(adjacency, removed, search.INIT, search.FINAL, n_nodes, edges)
+        path = shortest_path(adjacency, removed, search.INIT, search.FINAL, n_nodes, nbr)
         if path is None:
             break
         segments, failed_edge = search.plan_path(path, adjacency)
@@ -169,24 +168,33 @@ def _initial_out_of_reach(ctx: PlanningContext, e: EndPose) -> str | None:
     )
 
 
-def _regrasp_graph(ctx: PlanningContext, search: RegraspSearch, tilt_deg: float) -> dict:
-    """Edges (a, b) -> grasps of the regrasp graph: placement edges plus the problem's ends."""
+def _regrasp_graph(ctx: PlanningContext, search: RegraspSearch, tilt_deg: float) -> tuple[dict, list]:
+    """The regrasp graph: edges (a, b) -> grasps (placement edges plus the problem's ends),
+    and each node's neighbours in increasing order (:func:`.regrasp_search.neighbours`,
+    from the placements' made once per tilt limit)."""
     same_angle = search.planner == "pick_and_place"
     lim, INIT, FINAL = search.lim, search.INIT, search.FINAL
     theta_i, theta_f = search.initial.theta_deg, search.final.theta_deg
 
     adjacency = dict(ctx.placement_edges(tilt_deg, same_angle))
-    for v in ctx.end_placements(search.initial.grasp, lim.tilt, theta_i if same_angle else None):
-        adjacency[(int(v), INIT)] = [search.initial.grasp]
-    for v in ctx.end_placements(search.final.grasp, lim.tilt, theta_f if same_angle else None):
-        adjacency[(int(v), FINAL)] = [search.final.grasp]
+    nbr = [*ctx.placement_neighbours(tilt_deg, same_angle), [], []]  # shared lists, copied to grow
+    for v in ctx.end_placements(search.initial.grasp, lim.tilt, theta_i if same_angle else None).tolist():
+        adjacency[(v, INIT)] = [search.initial.grasp]
+        nbr[v] = [*nbr[v], INIT]
+        nbr[INIT].append(v)
+    for v in ctx.end_placements(search.final.grasp, lim.tilt, theta_f if same_angle else None).tolist():
+        adjacency[(v, FINAL)] = [search.final.grasp]
+        nbr[v] = [*nbr[v], FINAL]
+        nbr[FINAL].append(v)
     # One grasp from start to end: the same grasp, with the contacts in the same order
     # (swapped contacts mean a different gripper frame, reached through a regrasp).
     gi, gf = search.initial.grasp, search.final.grasp
     turn = abs(((theta_i - theta_f) + 180) % 360 - 180)
     if gi.key == gf.key and (not same_angle or turn <= 0.5):
         adjacency[(INIT, FINAL)] = [gi]
-    return adjacency
+        nbr[INIT].append(FINAL)
+        nbr[FINAL].append(INIT)
+    return adjacency, nbr
 
 
 def _joined(ctx: PlanningContext, search: RegraspSearch, adjacency: dict, tilt_deg: float) -> bool:

@@ -23,7 +23,7 @@ from .onegrasp import GraspFrame, Limits, OneGraspResult
 from .pick_and_place import plan_pick_and_place
 from .pivoting import plan_pivoting
 
-__all__ = ["EndPose", "RegraspSearch", "Segment", "shortest_path"]
+__all__ = ["EndPose", "RegraspSearch", "Segment", "neighbours", "shortest_path"]
 
 _DEG = np.pi / 180.0
 
@@ -84,17 +84,26 @@ class _EdgeStart:
     R_grip2world: np.ndarray | None = None  # the held gripper's rotation, at the problem's start only
 
 
-def shortest_path(
-    adjacency: dict, removed: set, start: int, goal: int, n: int, edges: list | None = None
-) -> list[int] | None:
-    """Fewest-edge path (breadth-first, deterministic order) between nodes ``0..n-1``;
-    ``edges``: ``sorted(adjacency)``, when the caller keeps it across searches."""
-    nbr: dict[int, list[int]] = {k: [] for k in range(n)}
-    for a, b in sorted(adjacency) if edges is None else edges:
-        if (a, b) in removed:
-            continue
+def neighbours(adjacency: dict, n: int) -> list[list[int]]:
+    """Each node's neighbours ``0..n-1`` in increasing order: the order in which a search
+    over the edges in sorted order meets them (edges ``(a, b)`` with ``a < b``)."""
+    nbr: list[list[int]] = [[] for _ in range(n)]
+    for a, b in adjacency:
         nbr[a].append(b)
         nbr[b].append(a)
+    for lst in nbr:
+        lst.sort()
+    return nbr
+
+
+def shortest_path(
+    adjacency: dict, removed: set, start: int, goal: int, n: int, nbr: list | None = None
+) -> list[int] | None:
+    """Fewest-edge path (breadth-first, deterministic order: neighbours in increasing
+    order) between nodes ``0..n-1`` without the ``removed`` edges ``(a, b)``, ``a < b``;
+    ``nbr``: :func:`neighbours` of ``adjacency``, when the caller keeps it across searches."""
+    if nbr is None:
+        nbr = neighbours(adjacency, n)
     prev: dict[int, int | None] = {start: None}
     queue = deque([start])
     while queue:
@@ -105,7 +114,7 @@ def shortest_path(
                 path.append(p)
             return path[::-1]
         for w in nbr[u]:
-            if w not in prev:
+            if w not in prev and ((u, w) if u < w else (w, u)) not in removed:
                 prev[w] = u
                 queue.append(w)
     return None
