@@ -97,6 +97,7 @@ class PlanningContext:
         self.table_object = table_object(self)  # what the Cartesian level's kernel reads
         self._frames: dict = {}
         self._usable_tilts: dict = {}  # (placement, grasp) -> usable_tilt
+        self._usable_angles: dict = {}  # (placement, grasp, tilt) -> usable_angles
         self._adhoc: list[GraspFrame] = []
         self._collider: ObjectCollider | None = None
         self._edges: dict = {}
@@ -272,6 +273,23 @@ class PlanningContext:
         if self._placement_R is None:
             self._placement_R = [matrix_from_quaternion(p.quat_wxyz) for p in self.model.placements]
         return self._placement_R[v]
+
+    def usable_angles(self, gf: GraspFrame, v: int, tilt: float) -> tuple[np.ndarray, int] | None:
+        """The gripper angles (360,) bool where grasp ``gf`` is usable at placement ``v``
+        within the tilt limit ``tilt`` (radians), and the one of least tilt (its first);
+        None when there is none. Kept per model grasp, placement and limit (the table is
+        shared by the callers, who only read it)."""
+        key = (v, gf.index, float(tilt))
+        hit = self._usable_angles.get(key) if gf.index is not None else None
+        if hit is None:
+            tilts = self.usable_tilt(gf, v)
+            table = tilts <= tilt
+            hit = (table, int(tilts.argmin())) if table.any() else ()
+            if gf.index is not None:
+                if len(self._usable_angles) >= _USABLE_TILTS_KEPT:
+                    self._usable_angles.clear()
+                self._usable_angles[key] = hit
+        return hit or None
 
     def usable_tilt(self, gf: GraspFrame, v: int) -> np.ndarray:
         """Tilt (radians) of grasp ``gf`` at placement ``v`` per gripper angle, inf where unusable."""

@@ -100,6 +100,20 @@ class GraspFrame:
         R[:, 2] = z
         return R
 
+    def rotation_deg(self, k: int) -> np.ndarray:
+        """``rotation_at(k degrees)`` for a whole degree ``k`` in 0..359, ``(3, 3)``, made
+        once per angle (read-only: shared by the callers)."""
+        cache = self._by_degree
+        R = cache.get(k)
+        if R is None:
+            R = cache[k] = self.rotation_at(k * (math.pi / 180.0))
+            R.flags.writeable = False
+        return R
+
+    @functools.cached_property
+    def _by_degree(self) -> dict:
+        return {}
+
     def angle(self, R_grp2obj: np.ndarray) -> float:
         """Relative angle (radians) of a gripper-to-object rotation on this grasp."""
         z = R_grp2obj[:, 2]

@@ -204,27 +204,27 @@ class RegraspSearch:
         tilt_b: np.ndarray | None = None
         if b != self.FINAL:
             R_b = yaw_towards(ctx.placement_rotation(b), np.ascontiguousarray(R_s))
-            tilt_b = ctx.usable_tilt(gf, b)
         if self.planner == "pick_and_place":
+            if b != self.FINAL:
+                tilt_b = ctx.usable_tilt(gf, b)
             return self._pick_and_place_pairs(a, b, gf, st, R_b, tilt_b)
         # Pivoting: the grid search takes every usable angle at a placement at once.
         start_table = columns = None
         if a == self.INIT:
             G_s = st.R_grip2world
         else:
-            tilt_a = ctx.usable_tilt(gf, a)
-            start_table = tilt_a <= lim.tilt
-            if not start_table.any():
+            usable_a = ctx.usable_angles(gf, a, lim.tilt)
+            if usable_a is None:
                 return []
+            start_table, k_best = usable_a
             columns = ctx.start_columns(gf, a, R_s)
-            G_s = self._frame(R_s, gf, int(tilt_a.argmin()))
+            G_s = R_s @ gf.rotation_deg(k_best)
         if b == self.FINAL:
             return [(G_s, self.final.R_obj2world, self.final.R_grip2world, start_table, None, columns)]
-        assert tilt_b is not None  # set above for every b but FINAL
-        goal_table = tilt_b <= lim.tilt
-        if not goal_table.any():
+        usable_b = ctx.usable_angles(gf, b, lim.tilt)
+        if usable_b is None:
             return []
-        return [(G_s, R_b, None, start_table, goal_table, columns)]
+        return [(G_s, R_b, None, start_table, usable_b[0], columns)]
 
     def _plan_edge(self, a: int, b: int, gf: GraspFrame, st: _EdgeStart) -> Segment | None:
         for G_s, R_g, G_g, start_table, goal_table, columns in self._edge_pairs(a, b, gf, st):
