@@ -16,7 +16,11 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
     retreat = model.gripper.finger_length
     modes: list[str] = []
     names: list[str | None] = []
-    R_obj, obj_pos, R_grp, grp_pos = [], [], [], []  # pieces of (n, 3, 3) and (n, 3)
+    # Pieces of (n, 3, 3) and (n, 3).
+    R_obj: list[np.ndarray] = []
+    obj_pos: list[np.ndarray] = []
+    R_grp: list[np.ndarray] = []
+    grp_pos: list[np.ndarray] = []
     for k, seg in enumerate(segments):
         grasps[seg.gf.key] = PlanGrasp(seg.gf.p1, seg.gf.p2, seg.gf.boxes)
         if k > 0:

@@ -177,7 +177,7 @@ def _regrasp_graph(ctx: PlanningContext, search: RegraspSearch, tilt_deg: float)
     theta_i, theta_f = search.initial.theta_deg, search.final.theta_deg
 
     adjacency = dict(ctx.placement_edges(tilt_deg, same_angle))
-    nbr = [*ctx.placement_neighbours(tilt_deg, same_angle), [], []]  # shared lists, copied to grow
+    nbr: list[list[int]] = [*ctx.placement_neighbours(tilt_deg, same_angle), [], []]  # shared: copied to grow
     for v in ctx.end_placements(search.initial.grasp, lim.tilt, theta_i if same_angle else None).tolist():
         adjacency[(v, INIT)] = [search.initial.grasp]
         nbr[v] = [*nbr[v], INIT]
