@@ -117,7 +117,7 @@ def _compile() -> None:
     """Call every kernel the planner calls from Python once, on tiny inputs of its
     argument types (the kernels they call are compiled with them)."""
     from ._gridsearch import end_pose, pivot_search, start_columns, yaw_towards
-    from ._positions import held_motion, quaternions_from_matrices, table_positions
+    from ._positions import held_motion, plan_arrays, quaternions_from_matrices, table_positions
 
     eye = np.eye(3)
     v3 = np.array([1.0, 0.0, 0.0])
@@ -134,6 +134,8 @@ def _compile() -> None:
     end_pose(eye, eye, grasp)
     held_motion(np.stack([eye, eye]), np.zeros((2, 3)), False)
     quaternions_from_matrices(np.stack([eye, eye]))
+    lo, hi = np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64)
+    plan_arrays(np.stack([eye, eye]), np.zeros((1, 3)), lo, hi, np.zeros(1, dtype=bool))
     two = np.stack([eye, eye])
     table_positions(
         two, np.ones(2, dtype=bool), np.zeros((1, 3)), 0.0, none, none, v3, v3, np.zeros((2, 3)),

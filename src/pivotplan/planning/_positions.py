@@ -484,3 +484,37 @@ def quaternions_from_matrices(R):
         q[m, 2] = v2
         q[m, 3] = v3
     return q
+
+
+@njit(cache=True)
+def plan_arrays(R_all, grp_pos, held_lo, held_hi, lifts):
+    """A plan's quaternions and held motion in one call (``assemble.build_plan``).
+
+    Parameters
+    ----------
+    R_all : (2n, 3, 3) float
+        The n waypoints' object-to-world rotations, then their gripper-to-world ones.
+    grp_pos : (n, 3) float
+        Gripper positions, metres.
+    held_lo, held_hi : (s,) int
+        Each segment's waypoints ``held_lo[s] .. held_hi[s] - 1`` (the held ones).
+    lifts : (s,) bool
+        Whether the segment lifts the object (pick-and-place): see :func:`held_motion`.
+
+    Returns
+    -------
+    q : (2n, 4) float
+        :func:`quaternions_from_matrices` of ``R_all``.
+    rotation, translation : float
+        :func:`held_motion` summed over the segments in order (degrees, metres).
+    """
+    q = quaternions_from_matrices(R_all)
+    n = grp_pos.shape[0]
+    rot = 0.0
+    trans = 0.0
+    for s in range(held_lo.shape[0]):
+        lo, hi = held_lo[s], held_hi[s]
+        r, t = held_motion(R_all[n + lo : n + hi], grp_pos[lo:hi], lifts[s])
+        rot += r
+        trans += t
+    return q, rot, trans

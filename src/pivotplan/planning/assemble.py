@@ -6,9 +6,9 @@ import time
 
 import numpy as np
 
-from ..plans.planfile import Plan, PlanGrasp, PlanStatus, WaypointTable
+from ..plans.planfile import Plan, PlanStatus, WaypointTable
 
-__all__ = ["build_plan", "motion_stats"]
+__all__ = ["build_plan"]
 
 
 def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments, t0) -> Plan:
@@ -16,13 +16,15 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
     retreat = model.gripper.finger_length
     modes: list[str] = []
     names: list[str | None] = []
-    # Pieces of (n, 3, 3) and (n, 3).
+    # Pieces of (n, 3, 3) and (n, 3); each segment's held waypoints lo .. hi - 1.
     R_obj: list[np.ndarray] = []
     obj_pos: list[np.ndarray] = []
     R_grp: list[np.ndarray] = []
     grp_pos: list[np.ndarray] = []
+    held_lo: list[int] = []
+    held_hi: list[int] = []
     for k, seg in enumerate(segments):
-        grasps[seg.gf.key] = PlanGrasp(seg.gf.p1, seg.gf.p2, seg.gf.boxes)
+        grasps[seg.gf.key] = seg.gf.plan_grasp
         if k > 0:
             # Two free waypoints: the gripper backs off the grasp it leaves, along its
             # approach axis, and comes in to the next one; the object rests.
@@ -35,23 +37,32 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
                 prev.grp_pos[-1:] - retreat * G_prev[:, :, 2],
                 seg.grp_pos[:1] - retreat * G_next[:, :, 2],
             )
-            modes += ["free", "free"]
-            names += [None, None]
+            modes += ("free", "free")
+            names += (None, None)
+        held_lo.append(len(modes))
         R_obj.append(seg.R_obj)
         obj_pos.append(seg.obj_pos)
         R_grp.append(seg.R_grp)
         grp_pos.append(seg.grp_pos)
         modes += seg.modes
         names += [seg.gf.key] * len(seg.modes)
-    if status is PlanStatus.SOLVED and segments:
+        held_hi.append(len(modes))
+    waypoints: WaypointTable | tuple = ()
+    rotation = translation = 0.0
+    if segments:
         n = len(modes)
-        q = _kernels().quaternions_from_matrices(np.concatenate(R_obj + R_grp))  # object, then gripper
-        waypoints: WaypointTable | tuple = WaypointTable(
-            tuple(modes), tuple(names), np.concatenate(obj_pos), q[:n], np.concatenate(grp_pos), q[n:]
+        gripper_pos = np.concatenate(grp_pos)
+        q, rotation, translation = _kernels().plan_arrays(
+            np.concatenate(R_obj + R_grp),  # object, then gripper
+            gripper_pos,
+            np.array(held_lo, dtype=np.int64),
+            np.array(held_hi, dtype=np.int64),
+            np.array([bool(sg.lifts) for sg in segments]),
         )
-    else:
-        waypoints = ()
-    rotation, translation = motion_stats(segments)
+        if status is PlanStatus.SOLVED:
+            waypoints = WaypointTable(
+                tuple(modes), tuple(names), np.concatenate(obj_pos), q[:n], gripper_pos, q[n:]
+            )
     stats = {
         "planning_ms": round((time.perf_counter() - t0) * 1000.0, 3),
         "grasp_changes": max(0, len(segments) - 1),
@@ -110,19 +121,6 @@ def _header(ctx, model, tilt_deg: float) -> tuple[dict, dict]:
         ctx.plan_headers.clear()
     ctx.plan_headers[key] = (model, object_info, settings)
     return object_info, settings
-
-
-def motion_stats(segments) -> tuple[float, float]:
-    """Gripper rotation (degrees) and translation (metres) while the object is held,
-    leaving out the straight lifts and descents of pick-and-place (as the paper does)."""
-    held_motion = _kernels().held_motion  # compiled
-    rot = trans = 0.0
-    for seg in segments:
-        G, p = np.ascontiguousarray(seg.R_grp), np.ascontiguousarray(seg.grp_pos)
-        r, t = held_motion(G, p, bool(seg.lifts))
-        rot += r
-        trans += t
-    return rot, trans
 
 
 def _kernels():

@@ -81,6 +81,14 @@ class GraspFrame:
         x, r, s, c = (np.array(v, dtype=float) for v in (self.x_obj, self.reference, self.side, self.center))
         return x, r, s, c, np.array(self.corners, dtype=float), np.array(self.free, dtype=bool)
 
+    @functools.cached_property
+    def plan_grasp(self):
+        """The grasp as a plan file names it (:class:`~pivotplan.plans.planfile.PlanGrasp`),
+        made once."""
+        from ..plans.planfile import PlanGrasp
+
+        return PlanGrasp(self.p1, self.p2, self.boxes)
+
     def rotation(self, theta: np.ndarray) -> np.ndarray:
         """Gripper-to-object rotations at relative angles ``theta`` (radians), ``(n, 3, 3)``."""
         t = np.atleast_1d(np.asarray(theta, dtype=float))[:, None]
