@@ -62,9 +62,12 @@ class GraspFrame:
     corners: np.ndarray
     boxes: tuple
 
-    @property
+    @functools.cached_property
     def center(self) -> np.ndarray:
-        return (self.p1 + self.p2) / 2.0
+        """The grasp's midpoint ``(p1 + p2) / 2``, object frame ``(3,)``, made once (read-only)."""
+        c = (self.p1 + self.p2) / 2.0
+        c.flags.writeable = False
+        return c
 
     @functools.cached_property
     def x_obj(self) -> np.ndarray:

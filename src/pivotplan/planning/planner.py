@@ -70,7 +70,7 @@ def plan(
     initial, final = ends
     search = RegraspSearch(ctx, planner, lim, initial, final)
     adjacency, nbr = _regrasp_graph(ctx, search, tilt_deg)
-    if not _joined(ctx, search, adjacency, tilt_deg):  # no path at all: say so now
+    if not _joined(ctx, search, adjacency, nbr, tilt_deg):  # no path at all: say so now
         return finish(PlanStatus.INFEASIBLE, _why_infeasible(search, {}, tilt_deg))
     removed: set[tuple[int, int]] = set()
     n_nodes = search.FINAL + 1
@@ -197,15 +197,16 @@ def _regrasp_graph(ctx: PlanningContext, search: RegraspSearch, tilt_deg: float)
     return adjacency, nbr
 
 
-def _joined(ctx: PlanningContext, search: RegraspSearch, adjacency: dict, tilt_deg: float) -> bool:
+def _joined(ctx: PlanningContext, search: RegraspSearch, adjacency: dict, nbr: list, tilt_deg: float) -> bool:
     """Whether the regrasp graph joins the initial and final poses at all: directly, or
     through placements of one connected component (the components are cached per tilt
-    limit, so a problem with no path is refused without a search)."""
+    limit, so a problem with no path is refused without a search). ``nbr``: the graph's
+    neighbour lists (the ends' are their placements, and each other)."""
     if (search.INIT, search.FINAL) in adjacency:
         return True
     label = ctx.placement_components(tilt_deg, search.planner == "pick_and_place")
-    starts = {label[a] for a, b in adjacency if b == search.INIT}
-    return any(label[a] in starts for a, b in adjacency if b == search.FINAL)
+    starts = {label[v] for v in nbr[search.INIT]}
+    return any(label[v] in starts for v in nbr[search.FINAL])
 
 
 def _why_infeasible(search: RegraspSearch, adjacency: dict, tilt_deg: float) -> str:

@@ -261,7 +261,7 @@ class RegraspSearch:
         ctx, lim, m = self.ctx, self.lim, res.motion
         assert m is not None  # _plan_edge skips the results without a motion
         if st.t_xy is None:
-            start_xy = (ctx.workspace_min[:2] + ctx.workspace_max[:2]) / 2.0
+            start_xy = ctx.table_object[6]  # the workspace centre's xy
         else:
             start_xy = (m.R_obj[0] @ gf.center)[:2] + st.t_xy
         if self.planner == "pick_and_place":
