@@ -867,7 +867,7 @@ def grid_search(cells, geom, lim, start):
     j_goal, r_goal : int
     goal_psi : float
         Gripper angle (degrees from the reference) at the end of stage 1.
-    pre, post : (J+1, n) float
+    pre, post : (J+1, n) float32
         Cost tables (before and after turning within columns), for backtracking; only
         the columns up to the last one searched are written.
     reached, stage2_code : int
@@ -921,8 +921,10 @@ def grid_search(cells, geom, lim, start):
     tneed = np.full(J1, _INF)
     # Rows of the columns the search reaches are written whole (0 .. ``last``); the others
     # are never read, so not cleared (for a 361 x 80 grid that was a third of the time).
-    pre = np.empty((J1, nr))
-    post = np.empty((J1, nr))
+    # Costs are whole degrees (or inf) until stage 2, exact in float32: half the memory a
+    # 361 x 150 grid's two tables take (0.43 MB instead of 0.87 per direction).
+    pre = np.empty((J1, nr), dtype=np.float32)
+    post = np.empty((J1, nr), dtype=np.float32)
     goal_set = goal_cells.shape[0] > 0
     best = bound
     j_goal = -1
@@ -1509,8 +1511,8 @@ def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, g
     best_j = -1
     best_r = -1
     best_psi = 0.0
-    best_pre = np.empty((0, 0))
-    best_post = np.empty((0, 0))
+    best_pre = np.empty((0, 0), dtype=np.float32)
+    best_post = np.empty((0, 0), dtype=np.float32)
     best_feasible = np.zeros((0, 0), dtype=np.bool_)
     best_stable = np.zeros(0, dtype=np.bool_)
     best_goal = np.eye(3)
