@@ -2,9 +2,10 @@
 
 For each Dex-Net object (normalised to a 1 m cube, as in the paper's study; ``--size
 file`` keeps the size of the file) and tilt limit, problems are sampled as in Sec. V-A
-(seeded) by the current code and written to problem files. Each code tree then plans
-every problem with both planners in its own process, pinned to the same core, a warm
-``PlanningContext`` per object (one untimed problem first). Prints, side by side, the
+(seeded) by the current code and written to problem files. Object by object, each code
+tree then plans its problems with both planners in its own process, pinned to the same
+core, a warm ``PlanningContext`` (one untimed problem first); the trees take turns going
+first (a drift of the machine's speed falls on both alike). Prints, side by side, the
 median, p95 and maximum planning time per problem (solved and infeasible alike), the
 problems solved, and how many solved plans differ between the two trees.
 
@@ -165,12 +166,20 @@ def main() -> None:
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         items = _sample(args, Path(tmp))
-        job = Path(tmp) / "job.json"
-        job.write_text(json.dumps({"objects": items, "planners": args.planners.split(",")}))
-        rows, poses = {}, {}
-        for label, src in trees.items():
-            print(f"planning with the {label} code ({src})", file=sys.stderr, flush=True)
-            rows[label], poses[label] = _run(src, job, Path(tmp) / f"{len(rows)}.jsonl", core)
+        # One object at a time, the trees taking turns (ABBA: the first object baseline
+        # first, the next current first, ...): this machine's speed drifts by tens of
+        # percent within a minute, and a drift then falls on both trees alike.
+        rows = {label: [] for label in trees}
+        poses: dict = {label: {} for label in trees}
+        for k, item in enumerate(items):
+            job = Path(tmp) / f"job{k}.json"
+            job.write_text(json.dumps({"objects": [item], "planners": args.planners.split(",")}))
+            order = list(trees.items()) if k % 2 == 0 else list(trees.items())[::-1]
+            for label, src in order:
+                print(f"{item['object']}: planning with the {label} code ({src})", file=sys.stderr, flush=True)
+                r, m = _run(src, job, Path(tmp) / f"{k}-{len(poses[label])}-{label[:4]}.jsonl", core)
+                rows[label] += r
+                poses[label].update(m)
     n = len(next(iter(rows.values())))
     print(
         f"\n{n // len(args.planners.split(','))} problems per planner, {len(items)} objects "
