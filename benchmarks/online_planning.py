@@ -176,7 +176,7 @@ def main() -> None:
             job.write_text(json.dumps({"objects": [item], "planners": args.planners.split(",")}))
             order = list(trees.items()) if k % 2 == 0 else list(trees.items())[::-1]
             for label, src in order:
-                print(f"{item['object']}: planning with the {label} code ({src})", file=sys.stderr, flush=True)
+                print(f"{item['object']}: the {label} code ({src})", file=sys.stderr, flush=True)
                 r, m = _run(src, job, Path(tmp) / f"{k}-{len(poses[label])}-{label[:4]}.jsonl", core)
                 rows[label] += r
                 poses[label].update(m)
