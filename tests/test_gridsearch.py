@@ -407,3 +407,98 @@ def test_the_roll_floor_bounds_every_later_columns_roll(goal_set):
             floor = np.array([_roll_floor(j, d, J1, k0, rho, phi0) for j in range(J1)])
             assert np.all(floor <= later)
             assert np.all(later - floor < 1e-2)
+
+
+def _grasp_frame(rng, free_all=False):
+    """A GraspFrame on a random axis with a random collision-free table (or all free)."""
+    from pivotplan.planning.onegrasp import GraspFrame
+
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    ref = np.cross(axis, rng.normal(size=3))
+    ref /= np.linalg.norm(ref)
+    p1 = rng.normal(size=3) * 0.01
+    return GraspFrame(
+        key="g",
+        index=0,
+        p1=p1,
+        p2=p1 + 0.05 * axis,
+        reference=ref,
+        side=np.cross(axis, ref),
+        free=np.ones(360, dtype=bool) if free_all else rng.random(360) < 0.7,
+        corners=rng.normal(size=(24, 3)),
+        boxes=(),
+    )
+
+
+def test_end_pose_is_the_snap_angle_tilt_and_lookup_of_the_python_arithmetic(rng):
+    # The problem's ends as one kernel call: the gripper snapped onto the grasp axis, its
+    # relative angle, its tilt and the collision-free lookup, against numpy's arithmetic
+    # and GraspFrame's own methods.
+    from pivotplan.planning._gridsearch import end_pose
+    from pivotplan.planning.onegrasp import tilt_of
+
+    for _ in range(200):
+        gf = _grasp_frame(rng)
+        R = random_rotation(rng)
+        theta = rng.uniform(0, 2 * np.pi)
+        # A gripper on the grasp, then tilted off it by up to about a degree.
+        G = random_rotation(rng) if rng.random() < 0.1 else R @ gf.rotation_at(theta)
+        off = _matrix_about(rng.normal(size=3), np.radians(rng.uniform(0, 1)))
+        G = off @ G
+        G_snap, theta_deg, tilt, free = end_pose(R, np.ascontiguousarray(G), gf.kernel_grasp)
+        x = R @ gf.x_obj
+        z = G[:, 2] - (G[:, 2] @ x) * x
+        z /= np.linalg.norm(z)
+        want = np.column_stack([x, np.cross(z, x), z])
+        np.testing.assert_allclose(G_snap, want, atol=1e-12)
+        np.testing.assert_allclose(G_snap.T @ G_snap, np.eye(3), atol=1e-12)
+        assert theta_deg == pytest.approx(np.degrees(gf.angle(R.T @ want)), abs=1e-9)
+        assert tilt == pytest.approx(float(tilt_of(want[None])[0]), abs=1e-12)
+        if abs(theta_deg % 1.0 - 0.5) < 0.499:  # clear of a whole degree: one answer
+            assert bool(free) == bool(gf.free_at(theta_deg))
+
+
+def test_pivot_search_makes_the_axis_plane_and_angles_as_python_does(rng):
+    # pivot_search builds one_grasp_search's states itself; the angles it returns are
+    # GraspFrame.angle's, and (a degenerate vertical axis aside) a held start on a free
+    # angle within the tilt limit gives the same answer as one_grasp_search given states
+    # made with mechanics.pivot_plane.
+    from pivotplan.planning._gridsearch import one_grasp_search, pivot_search
+    from pivotplan.planning.mechanics import pivot_plane
+
+    none = np.zeros(0, dtype=np.int64)
+    hull = np.array([[0.0, 0.0, -0.05], [0.03, 0.0, 0.02], [-0.03, 0.02, 0.02], [0.0, -0.03, 0.02]])
+    obj = (hull, np.zeros((0, 2), dtype=np.int64), np.zeros(3), none, none, hull)
+    lim = (np.pi, -1.0, -np.inf, -np.inf, np.inf, 0.0, False, 0.0, 0.0, 0.0, 0.0, np.inf, 0.0, 0.1, 0.2, 0.1)
+    no_table = np.zeros(0, dtype=bool)
+    no_columns = (np.zeros(0), no_table, np.zeros(0))
+    solved = 0
+    for k in range(30):
+        gf = _grasp_frame(rng, free_all=k % 2 == 0)  # all free: a path, to compare
+        R_s, R_f = random_rotation(rng), random_rotation(rng)
+        G_s = R_s @ gf.rotation_at(rng.uniform(0, 2 * np.pi))
+        G_f = R_f @ gf.rotation_at(rng.uniform(0, 2 * np.pi))
+        args = (lim, 360, np.radians(2.0), 1e-9, no_columns)
+        out = pivot_search(gf.kernel_grasp, obj, R_s, G_s, R_f, G_f, (no_table, no_table), *args)
+        theta_s, theta_f = out[9], out[10]
+        assert theta_s == pytest.approx(np.degrees(gf.angle(R_s.T @ G_s)), abs=1e-9)
+        assert theta_f == pytest.approx(np.degrees(gf.angle(R_f.T @ G_f)), abs=1e-9)
+        n = R_s @ gf.x_obj
+        plane = pivot_plane(n)
+        states = (n, plane.x, plane.y, float(plane.s), R_s, G_s, R_f, R_f.T @ G_f, G_f, theta_s, theta_f)
+        ref = one_grasp_search(gf.kernel_grasp, obj, states, (no_table, no_table), *args)
+        assert out[0] == ref[0]
+        if ref[0] == 0:
+            solved += 1
+            np.testing.assert_allclose(out[1], ref[1], atol=1e-9)
+            np.testing.assert_allclose(out[2], ref[2], atol=1e-9)
+            assert out[4] == pytest.approx(ref[4], abs=1e-6)
+    assert solved >= 10  # the comparison of paths is not vacuous
+
+
+def _matrix_about(axis, angle):
+    from pivotplan.geometry.rotations import matrix_from_axis_angle
+
+    axis = np.asarray(axis, dtype=float)
+    return matrix_from_axis_angle(axis / np.linalg.norm(axis), angle)
