@@ -11,7 +11,6 @@ object is lifted clear of the table.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 
@@ -110,8 +109,6 @@ def table_object(ctx) -> tuple:
     (k, 3), its edges (e, 2), workspace centre xy (2,), slide step (metres), workspace
     min and max (3,))``."""
     hull_ptr, hull_idx = ctx.hull_adjacency
-    ws_min = np.ascontiguousarray(ctx.workspace_min, dtype=float)
-    ws_max = np.ascontiguousarray(ctx.workspace_max, dtype=float)
     return (
         ctx.hull_vertices,
         1e-9 * float(ctx.diagonal),
@@ -119,21 +116,11 @@ def table_object(ctx) -> tuple:
         hull_idx,
         ctx.simplified_vertices,
         ctx.simplified_edges,
-        np.ascontiguousarray((ws_min[:2] + ws_max[:2]) / 2.0),
+        ctx.workspace_centre_xy,
         float(ctx.slide_step),
-        ws_min,
-        ws_max,
+        ctx.workspace_min,
+        ctx.workspace_max,
     )
-
-
-def _friction_interval(friction: float | tuple[float, float]) -> tuple[float, float]:
-    """The table friction as an interval ``(lo, hi)`` (equal ends for a known value)."""
-    # np.isscalar narrows to numpy's scalar union, not to the float of the annotation: cast.
-    if isinstance(friction, int | float) or np.isscalar(friction):
-        mu_lo, mu_hi = (float(cast(float, friction)), float(cast(float, friction)))
-    else:
-        mu_lo, mu_hi = map(float, cast("tuple[float, float]", friction))
-    return mu_lo, mu_hi
 
 
 def place_carry(

@@ -77,8 +77,11 @@ class PlanningContext:
         )
         self.diagonal = model.mesh.diagonal
         D = self.diagonal
-        self.workspace_min = np.array(s.workspace_min if s.workspace_min is not None else (-D, -D, 0.0))
-        self.workspace_max = np.array(s.workspace_max if s.workspace_max is not None else (D, D, 2 * D))
+        ws_min = s.workspace_min if s.workspace_min is not None else (-D, -D, 0.0)
+        ws_max = s.workspace_max if s.workspace_max is not None else (D, D, 2 * D)
+        self.workspace_min = np.array(ws_min, dtype=float)  # float: the kernels are typed on it
+        self.workspace_max = np.array(ws_max, dtype=float)
+        self.workspace_centre_xy = (self.workspace_min[:2] + self.workspace_max[:2]) / 2.0
         self.lift_clearance = s.lift_clearance if s.lift_clearance is not None else 0.02 * D
         self.com_margin = s.com_margin if s.com_margin is not None else 0.01 * D
         self.lever_margin = float(s.lever_margin)
@@ -118,7 +121,7 @@ class PlanningContext:
         self.reach_map = None
         if self.reach is not None:
             cache = default_cache_dir() if reach_cache == "default" else reach_cache
-            xy = (self.workspace_min[:2] + self.workspace_max[:2]) / 2.0
+            xy = self.workspace_centre_xy
             z = (float(self.workspace_min[2]), float(self.workspace_max[2]))
             self.reach_map, allowed = self.reach.configurations(
                 model, xy, z, None if cache is None else Path(cache)

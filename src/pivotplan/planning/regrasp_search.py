@@ -201,12 +201,10 @@ class RegraspSearch:
         ctx, lim = self.ctx, self.lim
         R_s = st.R_obj2world
         R_b: np.ndarray | None = None
-        tilt_b: np.ndarray | None = None
         if b != self.FINAL:
             R_b = yaw_towards(ctx.placement_rotation(b), np.ascontiguousarray(R_s))
         if self.planner == "pick_and_place":
-            if b != self.FINAL:
-                tilt_b = ctx.usable_tilt(gf, b)
+            tilt_b = ctx.usable_tilt(gf, b) if b != self.FINAL else None
             return self._pick_and_place_pairs(a, b, gf, st, R_b, tilt_b)
         # Pivoting: the grid search takes every usable angle at a placement at once.
         start_table = columns = None
@@ -261,7 +259,7 @@ class RegraspSearch:
         ctx, lim, m = self.ctx, self.lim, res.motion
         assert m is not None  # _plan_edge skips the results without a motion
         if st.t_xy is None:
-            start_xy = ctx.table_object[6]  # the workspace centre's xy
+            start_xy = ctx.workspace_centre_xy
         else:
             start_xy = (m.R_obj[0] @ gf.center)[:2] + st.t_xy
         if self.planner == "pick_and_place":
