@@ -135,7 +135,7 @@ def _compile() -> None:
     held_motion(np.stack([eye, eye]), np.zeros((2, 3)), False)
     quaternions_from_matrices(np.stack([eye, eye]))
     lo, hi = np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64)
-    plan_arrays(np.stack([eye, eye]), np.zeros((1, 3)), lo, hi, np.zeros(1, dtype=bool))
+    plan_arrays(np.stack([eye, eye]), np.zeros((1, 3)), lo, hi, np.zeros(1, dtype=bool), 0.1)
     two = np.stack([eye, eye])
     table_positions(
         two, np.ones(2, dtype=bool), np.zeros((1, 3)), 0.0, none, none, v3, v3, np.zeros((2, 3)),

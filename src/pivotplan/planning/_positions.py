@@ -432,11 +432,14 @@ def quaternions_from_matrices(R):
     n = R.shape[0]
     q = np.empty((n, 4))
     for m in range(n):
-        a = R[m]
-        c0 = 1 + a[0, 0] + a[1, 1] + a[2, 2]
-        c1 = 1 + a[0, 0] - a[1, 1] - a[2, 2]
-        c2 = 1 - a[0, 0] + a[1, 1] - a[2, 2]
-        c3 = 1 - a[0, 0] - a[1, 1] + a[2, 2]
+        # The entries read in place: a view per rotation costs two reference counts.
+        a00, a01, a02 = R[m, 0, 0], R[m, 0, 1], R[m, 0, 2]
+        a10, a11, a12 = R[m, 1, 0], R[m, 1, 1], R[m, 1, 2]
+        a20, a21, a22 = R[m, 2, 0], R[m, 2, 1], R[m, 2, 2]
+        c0 = 1 + a00 + a11 + a22
+        c1 = 1 + a00 - a11 - a22
+        c2 = 1 - a00 + a11 - a22
+        c3 = 1 - a00 - a11 + a22
         k = 0
         best = c0
         if c1 > best:
@@ -450,29 +453,29 @@ def quaternions_from_matrices(R):
         if k == 0:
             v0, v1, v2, v3 = (
                 0.5 * r,
-                (a[2, 1] - a[1, 2]) * s,
-                (a[0, 2] - a[2, 0]) * s,
-                (a[1, 0] - a[0, 1]) * s,
+                (a21 - a12) * s,
+                (a02 - a20) * s,
+                (a10 - a01) * s,
             )
         elif k == 1:
             v0, v1, v2, v3 = (
-                (a[2, 1] - a[1, 2]) * s,
+                (a21 - a12) * s,
                 0.5 * r,
-                (a[0, 1] + a[1, 0]) * s,
-                (a[0, 2] + a[2, 0]) * s,
+                (a01 + a10) * s,
+                (a02 + a20) * s,
             )
         elif k == 2:
             v0, v1, v2, v3 = (
-                (a[0, 2] - a[2, 0]) * s,
-                (a[0, 1] + a[1, 0]) * s,
+                (a02 - a20) * s,
+                (a01 + a10) * s,
                 0.5 * r,
-                (a[1, 2] + a[2, 1]) * s,
+                (a12 + a21) * s,
             )
         else:
             v0, v1, v2, v3 = (
-                (a[1, 0] - a[0, 1]) * s,
-                (a[0, 2] + a[2, 0]) * s,
-                (a[1, 2] + a[2, 1]) * s,
+                (a10 - a01) * s,
+                (a02 + a20) * s,
+                (a12 + a21) * s,
                 0.5 * r,
             )
         norm = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2 + v3 * v3)
@@ -487,19 +490,26 @@ def quaternions_from_matrices(R):
 
 
 @njit(cache=True)
-def plan_arrays(R_all, grp_pos, held_lo, held_hi, lifts):
-    """A plan's quaternions and held motion in one call (``assemble.build_plan``).
+def plan_arrays(R_all, grp_pos, held_lo, held_hi, lifts, retreat):
+    """A plan's quaternions and held motion in one call (``assemble.build_plan``), and
+    the free waypoints' gripper positions.
 
     Parameters
     ----------
     R_all : (2n, 3, 3) float
         The n waypoints' object-to-world rotations, then their gripper-to-world ones.
     grp_pos : (n, 3) float
-        Gripper positions, metres.
+        Gripper positions, metres. The two free waypoints before each segment after the
+        first, ``held_lo[s] - 2`` and ``held_lo[s] - 1``, are given where the gripper holds
+        the object (the last held position of the segment before, the first of the
+        segment after) and are moved back ``retreat`` along their approach axis (the
+        gripper's z), in place.
     held_lo, held_hi : (s,) int
         Each segment's waypoints ``held_lo[s] .. held_hi[s] - 1`` (the held ones).
     lifts : (s,) bool
         Whether the segment lifts the object (pick-and-place): see :func:`held_motion`.
+    retreat : float
+        How far the gripper backs off a grasp it leaves, metres.
 
     Returns
     -------
@@ -510,6 +520,10 @@ def plan_arrays(R_all, grp_pos, held_lo, held_hi, lifts):
     """
     q = quaternions_from_matrices(R_all)
     n = grp_pos.shape[0]
+    for s in range(1, held_lo.shape[0]):
+        for f in range(held_lo[s] - 2, held_lo[s]):
+            for c in range(3):
+                grp_pos[f, c] = grp_pos[f, c] - retreat * R_all[n + f, c, 2]
     rot = 0.0
     trans = 0.0
     for s in range(held_lo.shape[0]):

@@ -6,15 +6,19 @@ import time
 
 import numpy as np
 
+from ..plans.modes import MODES
 from ..plans.planfile import Plan, PlanStatus, WaypointTable
+from ._positions import plan_arrays  # compiled
 
 __all__ = ["build_plan"]
+
+_MODE_NAMES = np.array(MODES, dtype=object)  # a mode's name by its code
+_FREE_PAIR = np.full(2, MODES.index("free"), dtype=np.uint8)  # the two free waypoints of a regrasp
 
 
 def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments, t0) -> Plan:
     grasps = {}
-    retreat = model.gripper.finger_length
-    modes: list[str] = []
+    codes: list[np.ndarray] = []  # the modes' codes (MODES), by piece
     names: list[str | None] = []
     # Pieces of (n, 3, 3) and (n, 3); each segment's held waypoints lo .. hi - 1.
     R_obj: list[np.ndarray] = []
@@ -23,46 +27,46 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
     grp_pos: list[np.ndarray] = []
     held_lo: list[int] = []
     held_hi: list[int] = []
+    n = 0
     for k, seg in enumerate(segments):
         grasps[seg.gf.key] = seg.gf.plan_grasp
         if k > 0:
             # Two free waypoints: the gripper backs off the grasp it leaves, along its
-            # approach axis, and comes in to the next one; the object rests.
+            # approach axis, and comes in to the next one (the kernel moves them back
+            # from the held positions given here); the object rests.
             prev = segments[k - 1]
-            G_prev, G_next = prev.R_grp[-1:], seg.R_grp[:1]
             R_obj += (prev.R_obj[-1:], prev.R_obj[-1:])
             obj_pos += (prev.obj_pos[-1:], prev.obj_pos[-1:])
-            R_grp += (G_prev, G_next)
-            grp_pos += (
-                prev.grp_pos[-1:] - retreat * G_prev[:, :, 2],
-                seg.grp_pos[:1] - retreat * G_next[:, :, 2],
-            )
-            modes += ("free", "free")
+            R_grp += (prev.R_grp[-1:], seg.R_grp[:1])
+            grp_pos += (prev.grp_pos[-1:], seg.grp_pos[:1])
+            codes.append(_FREE_PAIR)
             names += (None, None)
-        held_lo.append(len(modes))
+            n += 2
+        held_lo.append(n)
         R_obj.append(seg.R_obj)
         obj_pos.append(seg.obj_pos)
         R_grp.append(seg.R_grp)
         grp_pos.append(seg.grp_pos)
-        modes += seg.modes
-        names += [seg.gf.key] * len(seg.modes)
-        held_hi.append(len(modes))
+        m = len(seg.mode_codes)
+        codes.append(seg.mode_codes)
+        names += [seg.gf.key] * m
+        n += m
+        held_hi.append(n)
     waypoints: WaypointTable | tuple = ()
     rotation = translation = 0.0
     if segments:
-        n = len(modes)
         gripper_pos = np.concatenate(grp_pos)
-        q, rotation, translation = _kernels().plan_arrays(
+        q, rotation, translation = plan_arrays(
             np.concatenate(R_obj + R_grp),  # object, then gripper
             gripper_pos,
             np.array(held_lo, dtype=np.int64),
             np.array(held_hi, dtype=np.int64),
             np.array([bool(sg.lifts) for sg in segments]),
+            float(model.gripper.finger_length),
         )
         if status is PlanStatus.SOLVED:
-            waypoints = WaypointTable(
-                tuple(modes), tuple(names), np.concatenate(obj_pos), q[:n], gripper_pos, q[n:]
-            )
+            modes = tuple(_MODE_NAMES[np.concatenate(codes)].tolist())
+            waypoints = WaypointTable(modes, tuple(names), np.concatenate(obj_pos), q[:n], gripper_pos, q[n:])
     stats = {
         "planning_ms": round((time.perf_counter() - t0) * 1000.0, 3),
         "grasp_changes": max(0, len(segments) - 1),
@@ -121,11 +125,3 @@ def _header(ctx, model, tilt_deg: float) -> tuple[dict, dict]:
         ctx.plan_headers.clear()
     ctx.plan_headers[key] = (model, object_info, settings)
     return object_info, settings
-
-
-def _kernels():
-    """The compiled :mod:`._positions` (quaternion_from_matrix and the held-motion sums),
-    imported when first needed: reading a plan file needs no numba."""
-    from . import _positions
-
-    return _positions

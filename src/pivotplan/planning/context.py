@@ -177,7 +177,12 @@ class PlanningContext:
             self._grasp_index = {}
             for g in range(len(gs)):
                 self._grasp_index.setdefault(keys[g].tobytes(), g)
-        exact = self._grasp_index.get(np.concatenate([p1, p2]).astype(float).tobytes())
+        # The key as made above: the six contact coordinates' float64 bytes.
+        if p1.dtype == np.float64 and p2.dtype == np.float64 and p1.shape == p2.shape == (3,):
+            key = p1.tobytes() + p2.tobytes()
+        else:
+            key = np.concatenate([p1, p2]).astype(float).tobytes()
+        exact = self._grasp_index.get(key)
         if exact is not None:  # distance 0: what the search below would find, at once
             return self.grasp_frame(exact, False)
         tol = 1e-5 * self.diagonal

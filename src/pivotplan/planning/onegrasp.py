@@ -151,13 +151,14 @@ class GraspFrame:
 class Motion:
     """Object and gripper rotations along one held segment, and the mode of each.
 
-    ``modes[k]`` is the mode of the motion arriving at state k (state 0: leaving it).
+    ``mode_codes[k]`` is the mode of the motion arriving at state k (state 0: leaving
+    it), as its place in :data:`~pivotplan.plans.modes.MODES` (0 pivot, 1 roll, 2 carry).
     """
 
     R_obj: np.ndarray  # (n, 3, 3) object-to-world
     R_grp: np.ndarray  # (n, 3, 3) gripper-to-world
-    modes: tuple[str, ...]
-    pivot: np.ndarray | None = None  # (n,) bool: modes[k] == "pivot", when the planner has it
+    mode_codes: np.ndarray  # (n,) uint8
+    pivot: np.ndarray | None = None  # (n,) bool: the mode is "pivot", when the planner has it
 
 
 @dataclass(frozen=True, eq=False)

@@ -5,11 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.rotations import matrix_from_axis_angle
+from ..plans.modes import MODES
 from .onegrasp import GraspFrame, Limits, Motion, OneGraspResult, held_ok
 
 __all__ = ["plan_pick_and_place"]
 
 _DEG = np.pi / 180.0
+_CARRY = MODES.index("carry")  # the mode's code in a Motion
 
 
 def plan_pick_and_place(
@@ -46,7 +48,7 @@ def plan_pick_and_place(
     G_path = _air_path(G_s, G_f)
     R_path = G_path @ F_s.T
     return OneGraspResult(
-        Motion(R_path, G_path, ("carry",) * len(G_path)),
+        Motion(R_path, G_path, np.full(len(G_path), _CARRY, dtype=np.uint8)),
         gripper_rotation_deg=float(np.degrees(_path_angle(G_path))),
     )
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..plans.modes import MODES
+from ._gridsearch import pivot_search  # compiled
 from .onegrasp import GraspFrame, Limits, Motion, OneGraspResult
 
 __all__ = ["exact_goal_reached", "plan_pivoting"]
@@ -63,8 +65,6 @@ def plan_pivoting(
     -------
     OneGraspResult
     """
-    from ._gridsearch import pivot_search  # compiled
-
     # The grasp axis in the world, its pivot plane (mechanics.pivot_plane) and the
     # relative angles (GraspFrame.angle) are made by the kernel.
     code, R_obj, R_grp, rolls, rotation, reached, code2, any_stable, gravity_ok, theta_s, theta_f = (
@@ -84,8 +84,9 @@ def plan_pivoting(
         )
     )
     if code == 0:
-        modes = tuple(map(_MODE_BY_ROLL.__getitem__, rolls.tolist()))
-        return OneGraspResult(Motion(R_obj, R_grp, modes, ~rolls), gripper_rotation_deg=float(rotation))
+        # rolls as bytes are the modes' codes: 0 pivot, 1 roll
+        motion = Motion(R_obj, R_grp, rolls.view(np.uint8), ~rolls)
+        return OneGraspResult(motion, gripper_rotation_deg=float(rotation))
     if code == 6:
         return _no_path(reached, code2, any_stable, gravity_ok, theta_f - theta_s, goal_table)
     if code in _REFUSALS:
@@ -158,8 +159,7 @@ def _no_path(
     return OneGraspResult(None, f"gripper rotation planning: {why}", "middle")
 
 
-_PIVOT, _ROLL = "pivot", "roll"  # the modes, by stage_one's roll flag
-_MODE_BY_ROLL = (_PIVOT, _ROLL)
+assert MODES[:2] == ("pivot", "roll")  # the codes plan_pivoting gives the modes
 
 
 def exact_goal_reached(delta: float, goal_table) -> bool:

@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import SettingsError
 from ..plans.planfile import Plan, PlanStatus
 from ..plans.problem import Problem
+from ._gridsearch import end_pose  # compiled
 from .assemble import build_plan
 from .context import PlanningContext
 from .onegrasp import Limits
@@ -112,8 +113,7 @@ def _problem_ends(ctx: PlanningContext, problem: Problem, lim: Limits, tilt_deg:
     """The problem's two ends as :class:`EndPose`, or ``(status, reason)`` when they cannot be used."""
     width_max = ctx.model.gripper.max_opening
     for st, which in ((problem.initial, "initial"), (problem.final, "final")):
-        gap = st.p2 - st.p1
-        w = math.sqrt(gap.dot(gap))
+        w = math.dist(st.p1.tolist(), st.p2.tolist())
         if w > width_max + 1e-9:
             return (
                 PlanStatus.ERROR,
@@ -124,8 +124,6 @@ def _problem_ends(ctx: PlanningContext, problem: Problem, lim: Limits, tilt_deg:
         gf_f = ctx.match_grasp(problem.final.p1, problem.final.p2)
     except (ValueError, FloatingPointError) as exc:  # pragma: no cover - defensive
         return PlanStatus.ERROR, f"cannot use the problem's grasps: {exc}"
-    from ._gridsearch import end_pose  # compiled
-
     ends, checks = [], []
     for st, gf in ((problem.initial, gf_i), (problem.final, gf_f)):
         R = np.array(st.R_obj2world)  # writable: the compiled kernels are typed on it

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..plans.modes import MODES
 from ._gridsearch import yaw_towards
 from .cartesian import place_carry, place_on_table
 from .onegrasp import GraspFrame, Limits, OneGraspResult
@@ -26,6 +27,7 @@ from .pivoting import plan_pivoting
 __all__ = ["EndPose", "RegraspSearch", "Segment", "neighbours", "shortest_path"]
 
 _DEG = np.pi / 180.0
+_PIVOT = MODES.index("pivot")  # the mode's code in a Motion
 
 
 @dataclass(frozen=True)
@@ -61,7 +63,8 @@ class Segment:
         Gripper-to-world rotations.
     obj_pos, grp_pos : (n, 3) float
         Object origin and gripper origin, world frame, metres.
-    modes : tuple of str
+    mode_codes : (n,) uint8
+        Each waypoint's mode, as its place in :data:`~pivotplan.plans.modes.MODES`.
     lifts : int
         Times the object leaves the table (pick-and-place).
     """
@@ -71,7 +74,7 @@ class Segment:
     R_grp: np.ndarray
     obj_pos: np.ndarray
     grp_pos: np.ndarray
-    modes: tuple
+    mode_codes: np.ndarray
     lifts: int = 0
 
 
@@ -281,11 +284,9 @@ class RegraspSearch:
                 why = ctx.reach.why_not(m.R_grp[idx], placed.gripper_pos, m.R_obj[idx], placed.object_pos)
                 if why:
                     return why
-            modes = ("carry",) * len(idx)
-            return Segment(
-                gf, m.R_obj[idx], m.R_grp[idx], placed.object_pos, placed.gripper_pos, modes, lifts=1
-            )
-        pivot = np.array(m.modes) == "pivot" if m.pivot is None else m.pivot
+            obj_pos, grp_pos = placed.object_pos, placed.gripper_pos
+            return Segment(gf, m.R_obj[idx], m.R_grp[idx], obj_pos, grp_pos, m.mode_codes[idx], lifts=1)
+        pivot = m.mode_codes == _PIVOT if m.pivot is None else m.pivot
         placed = place_on_table(ctx, gf, m.R_obj, pivot, start_xy, lim)
         if placed.reason:
             return placed.reason
@@ -294,4 +295,4 @@ class RegraspSearch:
             why = ctx.reach.why_not(m.R_grp, placed.gripper_pos, m.R_obj, placed.object_pos)
             if why:
                 return why
-        return Segment(gf, m.R_obj, m.R_grp, placed.object_pos, placed.gripper_pos, m.modes)
+        return Segment(gf, m.R_obj, m.R_grp, placed.object_pos, placed.gripper_pos, m.mode_codes)
