@@ -10,6 +10,7 @@ object is lifted clear of the table.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,7 +59,7 @@ def place_on_table(
         Gives the table friction interval (a slide must be possible for every value in
         it), the Hausdorff bound of P^, robustness and the contact tie (metres).
     """
-    from ._positions import table_positions  # compiled
+    table_positions = _kernels().table_positions
 
     # Which corner a motion turns about is a question of rounding only (a face on the
     # table): a band far below the checker's 1e-6 D, so that the corner taken is one the
@@ -101,6 +102,15 @@ def place_on_table(
             f"(at {np.round(gripper[out], 4).tolist()})",
         )
     return Placed(t, gripper)
+
+
+@functools.cache
+def _kernels():
+    """The compiled :mod:`._positions`, imported when first needed (reading this module
+    needs no numba) and then at once."""
+    from . import _positions
+
+    return _positions
 
 
 def table_object(ctx) -> tuple:

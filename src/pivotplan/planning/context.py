@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -108,6 +109,7 @@ class PlanningContext:
         self._components: dict = {}
         self._grasp_index: dict | None = None
         self._min_usable_tilt: np.ndarray | None = None
+        self._end_placements: dict = {}  # (grasp, tilt) -> end_placements at any angle
         self._placement_R: list[np.ndarray] | None = None
         self._limits: dict[float, Limits] = {}
         #: Values derived once per tilt limit by the plan's assembly (its file header).
@@ -255,7 +257,7 @@ class PlanningContext:
                 gf = self.grasp_frame(int(g))
                 n = R @ gf.x_obj
                 plane = pivot_plane(n)
-                out[int(v), int(g)] = start_columns(
+                out[int(v), gf.key] = start_columns(
                     gf.kernel_grasp, self.kernel_object, n, plane.x, plane.y, float(plane.s), R, lim
                 )
         return out
@@ -264,13 +266,12 @@ class PlanningContext:
         """The grid's columns made beforehand (``_gridsearch.start_columns``) for grasp
         ``gf`` starting at placement ``v``, when the start ``R_obj2world`` (3, 3) is that
         placement at some yaw (its up vector within 1e-9); else None (computed then)."""
-        if gf.index is None or gf.key != str(gf.index):
-            return None
-        cols = self._start_columns.get((v, gf.index))
+        cols = self._start_columns.get((v, gf.key))  # keyed by the model grasp's own key
         if cols is None:
             return None
-        up, z = self.placement_rotation(v)[2], R_obj2world[2]
-        if abs(z[0] - up[0]) + abs(z[1] - up[1]) + abs(z[2] - up[2]) > 1e-9:
+        u0, u1, u2 = self._placement_up[v]
+        z0, z1, z2 = R_obj2world[2].tolist()
+        if abs(z0 - u0) + abs(z1 - u1) + abs(z2 - u2) > 1e-9:
             return None
         return cols
 
@@ -281,6 +282,11 @@ class PlanningContext:
         if self._placement_R is None:
             self._placement_R = [matrix_from_quaternion(p.quat_wxyz) for p in self.model.placements]
         return self._placement_R[v]
+
+    @functools.cached_property
+    def _placement_up(self) -> list[tuple[float, float, float]]:
+        """Each placement's up vector (the third row of its rotation), as floats."""
+        return [tuple(self.placement_rotation(v)[2].tolist()) for v in range(len(self.model.placements))]
 
     def usable_angles(self, gf: GraspFrame, v: int, tilt: float) -> tuple[np.ndarray, int] | None:
         """The gripper angles (360,) bool where grasp ``gf`` is usable at placement ``v``
@@ -339,6 +345,10 @@ class PlanningContext:
             hit = [v for v in np.flatnonzero(ok) if _rests(self.usable_tilt(gf, int(v)), tilt, theta_deg)]
             return np.array(hit, dtype=int)
         if theta_deg is None:
+            key = (gf.index, float(tilt))
+            hit = self._end_placements.get(key)
+            if hit is not None:
+                return hit
             if self._min_usable_tilt is None:
                 # The least tilt over usable angles per (placement, grasp), from the float32
                 # tilts that usable_tilt reads (the cast is exact and keeps the order).
@@ -347,7 +357,12 @@ class PlanningContext:
                 self._min_usable_tilt = np.stack(
                     [np.where(graph.usable[v], graph.tilt[v], inf32).min(axis=1) for v in range(len(ok))]
                 ).astype(float)
-            return np.flatnonzero(ok & (self._min_usable_tilt[:, gf.index] <= tilt))
+            hit = np.flatnonzero(ok & (self._min_usable_tilt[:, gf.index] <= tilt))
+            hit.flags.writeable = False  # shared by the callers
+            if len(self._end_placements) >= _USABLE_TILTS_KEPT:
+                self._end_placements.clear()
+            self._end_placements[key] = hit
+            return hit
         if abs(theta_deg - np.rint(theta_deg)) >= 1e-6:
             return np.zeros(0, dtype=int)
         k = int(np.rint(theta_deg)) % 360
