@@ -163,8 +163,20 @@ def test_compiled_slide_tests_agree_with_the_mechanics_formulas(rng, robust):
     pivot = np.ones(len(R), dtype=bool)
     pivot[[0, 12]] = False  # state 12: rolled into (a new axis)
     tie = 1e-5 * 0.1
-    slide, jam = slide_tests(R, pivot, x_obj, center, h.simplified_vertices, edges, h.hausdorff, robust, tie)
+    none = np.zeros(0, dtype=np.int64)
+    P_hat = h.simplified_vertices
+    no_adjacency = (none, none, none)
+    slide, jam = slide_tests(R, pivot, x_obj, center, P_hat, edges, no_adjacency, h.hausdorff, robust, tie)
     assert not slide[0] and not slide[12] and slide[pivot].all()
+    # Along P^'s edges (descent to the lowest vertex, the band, its crossing edges): the
+    # same contact sets to the bit as the scan of every vertex and edge.
+    from pivotplan.planning.context import _adjacency_with_edges
+
+    adj_hat = _adjacency_with_edges(len(P_hat), edges)
+    assert len(adj_hat[0]) == len(P_hat) + 1
+    by_edges = slide_tests(R, pivot, x_obj, center, P_hat, edges, adj_hat, h.hausdorff, robust, tie)
+    np.testing.assert_array_equal(by_edges[0], slide)
+    np.testing.assert_array_equal(by_edges[1], jam)
     for k in np.flatnonzero(pivot):
         axis = R[k - 1] @ x_obj
         first = R[0 if k < 12 else 12] @ x_obj  # the plane of the run
@@ -183,7 +195,6 @@ def test_compiled_slide_tests_agree_with_the_mechanics_formulas(rng, robust):
         assert np.allclose(axis, first, atol=1e-9)
     # The corner each motion turns about: of the vertices lowest at k (within the tie),
     # the one lowest at k + 1.
-    none = np.zeros(0, dtype=np.int64)
     contact, z_off = pivot_vertices(R, h.vertices, 1e-9, none, none)
     # Along the hull's edges (descent, then the band) the same corners and heights.
     from pivotplan.planning.context import _adjacency

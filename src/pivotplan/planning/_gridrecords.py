@@ -139,6 +139,6 @@ def _compile() -> None:
     two = np.stack([eye, eye])
     table_positions(
         two, np.ones(2, dtype=bool), np.zeros((1, 3)), 0.0, none, none, v3, v3, np.zeros((2, 3)),
-        np.zeros((1, 2), dtype=np.int64), 0.0, True, 0.0, 0.5, 0.5, 0.25, np.zeros(2), 0.1, np.zeros(2),
-        -np.ones(3), np.ones(3),
+        np.zeros((1, 2), dtype=np.int64), (none, none, none), 0.0, True, 0.0, 0.5, 0.5, 0.25, np.zeros(2),
+        0.1, np.zeros(2), -np.ones(3), np.ones(3),
     )  # fmt: skip

@@ -192,12 +192,31 @@ def _plane(axis):
     return x, y, s
 
 
+@njit(cache=True, inline="always")
+def _world(R_obj, k, P_hat, v):
+    """Vertex ``v`` of P^ turned by ``R_obj[k]``: its world x, y, z (the scan's sums)."""
+    w0 = R_obj[k, 0, 0] * P_hat[v, 0] + R_obj[k, 0, 1] * P_hat[v, 1] + R_obj[k, 0, 2] * P_hat[v, 2]
+    w1 = R_obj[k, 1, 0] * P_hat[v, 0] + R_obj[k, 1, 1] * P_hat[v, 1] + R_obj[k, 1, 2] * P_hat[v, 2]
+    w2 = R_obj[k, 2, 0] * P_hat[v, 0] + R_obj[k, 2, 1] * P_hat[v, 1] + R_obj[k, 2, 2] * P_hat[v, 2]
+    return w0, w1, w2
+
+
 @njit(cache=True)
-def _contact_boxes(R_obj, states, group, plane_x, plane_y, P_hat, edges, hausdorff, robust, tie):
+def _contact_boxes(
+    R_obj, states, group, plane_x, plane_y, P_hat, edges, adj_ptr, adj_idx, adj_edge, hausdorff, robust, tie
+):
     """``mechanics.contact_sets`` at the given states: ``(m, 4)`` rows (x_lo, x_hi, y_lo,
     y_hi) in the pivot plane of each state's group (``group`` (m,); ``plane_x, plane_y``
     (g, 3)). All states in one call: a call with this many arrays costs about as much
-    as a state's box."""
+    as a state's box.
+
+    With P^'s adjacency (CSR ``adj_ptr``, ``adj_idx``, and ``adj_edge``: the row of
+    ``edges`` of each entry) only the bottom of P^ is visited, as :func:`pivot_vertices`
+    does: the lowest vertex by descent from the last state's, the vertices of the contact
+    band by a search along the edges below its level (on a convex polytope they are
+    joined by them), and the edges that cross the level from there. The same vertices
+    and edges as a scan of them all (empty arrays: that scan), the same arithmetic.
+    """
     nv = P_hat.shape[0]
     z = np.empty(nv)
     px = np.empty(nv)
@@ -205,18 +224,40 @@ def _contact_boxes(R_obj, states, group, plane_x, plane_y, P_hat, edges, hausdor
     out = np.empty((states.shape[0], 4))
     with_edges = robust and edges.shape[0] > 0
     r = hausdorff if robust else 0.0
+    use_adj = adj_ptr.shape[0] > 0
+    known_z = np.zeros(nv, dtype=np.int64)  # the state (q + 1) whose z[v] is known
+    known_p = np.zeros(nv, dtype=np.int64)  # ... whose px[v], py[v] are known
+    queued = np.zeros(nv, dtype=np.int64)  # ... whose band search has met v
+    stack = np.empty(nv, dtype=np.int64)
+    u = 0
     for q in range(states.shape[0]):
         k = states[q]
         g = group[q]
+        gx0, gx1, gx2 = plane_x[g, 0], plane_x[g, 1], plane_x[g, 2]
+        gy0, gy1, gy2 = plane_y[g, 0], plane_y[g, 1], plane_y[g, 2]
         a = np.inf
-        for v in range(nv):
-            w0 = R_obj[k, 0, 0] * P_hat[v, 0] + R_obj[k, 0, 1] * P_hat[v, 1] + R_obj[k, 0, 2] * P_hat[v, 2]
-            w1 = R_obj[k, 1, 0] * P_hat[v, 0] + R_obj[k, 1, 1] * P_hat[v, 1] + R_obj[k, 1, 2] * P_hat[v, 2]
-            w2 = R_obj[k, 2, 0] * P_hat[v, 0] + R_obj[k, 2, 1] * P_hat[v, 1] + R_obj[k, 2, 2] * P_hat[v, 2]
-            z[v] = w2
-            px[v] = w0 * plane_x[g, 0] + w1 * plane_x[g, 1] + w2 * plane_x[g, 2]
-            py[v] = w0 * plane_y[g, 0] + w1 * plane_y[g, 1] + w2 * plane_y[g, 2]
-            a = min(a, w2)
+        if not use_adj:
+            for v in range(nv):
+                w0, w1, w2 = _world(R_obj, k, P_hat, v)
+                z[v] = w2
+                px[v] = w0 * gx0 + w1 * gx1 + w2 * gx2
+                py[v] = w0 * gy0 + w1 * gy1 + w2 * gy2
+                a = min(a, w2)
+        else:
+            stamp = q + 1
+            # The lowest vertex by descent along the edges from the last state's.
+            a = _world(R_obj, k, P_hat, u)[2]
+            while True:
+                nxt = -1
+                for e in range(adj_ptr[u], adj_ptr[u + 1]):
+                    w = adj_idx[e]
+                    zw = _world(R_obj, k, P_hat, w)[2]
+                    if zw < a:
+                        a = zw
+                        nxt = w
+                if nxt < 0:
+                    break
+                u = nxt
         if with_edges:
             level = a + hausdorff + max(tie, 0.0)
         else:
@@ -225,24 +266,70 @@ def _contact_boxes(R_obj, states, group, plane_x, plane_y, P_hat, edges, hausdor
         x_hi = -np.inf
         y_lo = np.inf
         y_hi = -np.inf
-        for v in range(nv):
-            if z[v] <= level:
+        if not use_adj:
+            for v in range(nv):
+                if z[v] <= level:
+                    x_lo = min(x_lo, px[v])
+                    x_hi = max(x_hi, px[v])
+                    y_lo = min(y_lo, py[v])
+                    y_hi = max(y_hi, py[v])
+            if with_edges:
+                for e in range(edges.shape[0]):
+                    i = edges[e, 0]
+                    j = edges[e, 1]
+                    if (z[i] <= level) != (z[j] <= level):
+                        f = min(1.0, max(0.0, (level - z[i]) / (z[j] - z[i])))
+                        cx = px[i] + f * (px[j] - px[i])
+                        cy = py[i] + f * (py[j] - py[i])
+                        x_lo = min(x_lo, cx)
+                        x_hi = max(x_hi, cx)
+                        y_lo = min(y_lo, cy)
+                        y_hi = max(y_hi, cy)
+        else:
+            # The band from the lowest vertex; each crossing edge from its end in the band.
+            top = 0
+            stack[0] = u
+            queued[u] = stamp
+            while top >= 0:
+                v = stack[top]
+                top -= 1
+                if known_p[v] != stamp:
+                    w0, w1, w2 = _world(R_obj, k, P_hat, v)
+                    z[v] = w2
+                    px[v] = w0 * gx0 + w1 * gx1 + w2 * gx2
+                    py[v] = w0 * gy0 + w1 * gy1 + w2 * gy2
+                    known_z[v] = stamp
+                    known_p[v] = stamp
                 x_lo = min(x_lo, px[v])
                 x_hi = max(x_hi, px[v])
                 y_lo = min(y_lo, py[v])
                 y_hi = max(y_hi, py[v])
-        if with_edges:
-            for e in range(edges.shape[0]):
-                i = edges[e, 0]
-                j = edges[e, 1]
-                if (z[i] <= level) != (z[j] <= level):
-                    f = min(1.0, max(0.0, (level - z[i]) / (z[j] - z[i])))
-                    cx = px[i] + f * (px[j] - px[i])
-                    cy = py[i] + f * (py[j] - py[i])
-                    x_lo = min(x_lo, cx)
-                    x_hi = max(x_hi, cx)
-                    y_lo = min(y_lo, cy)
-                    y_hi = max(y_hi, cy)
+                for p in range(adj_ptr[v], adj_ptr[v + 1]):
+                    w = adj_idx[p]
+                    if known_z[w] != stamp:
+                        z[w] = _world(R_obj, k, P_hat, w)[2]
+                        known_z[w] = stamp
+                    if z[w] <= level:
+                        if queued[w] != stamp:
+                            queued[w] = stamp
+                            top += 1
+                            stack[top] = w
+                    elif with_edges:
+                        if known_p[w] != stamp:
+                            w0, w1, w2 = _world(R_obj, k, P_hat, w)
+                            px[w] = w0 * gx0 + w1 * gx1 + w2 * gx2
+                            py[w] = w0 * gy0 + w1 * gy1 + w2 * gy2
+                            known_p[w] = stamp
+                        e = adj_edge[p]
+                        i = edges[e, 0]
+                        j = edges[e, 1]
+                        f = min(1.0, max(0.0, (level - z[i]) / (z[j] - z[i])))
+                        cx = px[i] + f * (px[j] - px[i])
+                        cy = py[i] + f * (py[j] - py[i])
+                        x_lo = min(x_lo, cx)
+                        x_hi = max(x_hi, cx)
+                        y_lo = min(y_lo, cy)
+                        y_hi = max(y_hi, cy)
         out[q, 0] = x_lo - r
         out[q, 1] = x_hi + r
         out[q, 2] = y_lo - r
@@ -251,9 +338,10 @@ def _contact_boxes(R_obj, states, group, plane_x, plane_y, P_hat, edges, hausdor
 
 
 @njit(cache=True)
-def slide_tests(R_obj, pivot, x_obj, grasp_center, P_hat, edges, hausdorff, robust, tie):
+def slide_tests(R_obj, pivot, x_obj, grasp_center, P_hat, edges, adjacency, hausdorff, robust, tie):
     """Which states' pivot motions may slide, ``(n,)`` bool, and their jam vectors
-    ``(n, 4, 3)`` (``cartesian._slide_tests``, compiled).
+    ``(n, 4, 3)`` (``cartesian._slide_tests``, compiled). ``adjacency``: P^'s ``(adj_ptr,
+    adj_idx, adj_edge)`` (see :func:`_contact_boxes`; three empty arrays: none).
 
     ``pivot[k]``: the motion into state k is a pivot. Each is judged (Theorem 2,
     robustly) at the state it starts from, k - 1, in the pivot plane of its run: states
@@ -299,9 +387,11 @@ def slide_tests(R_obj, pivot, x_obj, grasp_center, P_hat, edges, hausdorff, robu
         starts[m] = s0
         group[m] = g
         m += 1
+    adj_ptr, adj_idx, adj_edge = adjacency
     boxes = _contact_boxes(
-        R_obj, starts[:m], group[:m], plane_x, plane_y, P_hat, edges, hausdorff, robust, tie
-    )
+        R_obj, starts[:m], group[:m], plane_x, plane_y, P_hat, edges, adj_ptr, adj_idx, adj_edge, hausdorff,
+        robust, tie,
+    )  # fmt: skip
     for q in range(m):
         k = moves[q]
         s0 = starts[q]
@@ -367,6 +457,7 @@ def table_positions(
     grasp_center,
     P_hat,
     edges,
+    adjacency,
     hausdorff,
     robust,
     tie,
@@ -398,7 +489,9 @@ def table_positions(
     for c in range(2):
         t0[c] = start_xy[c] - (R_obj[0, c, 0] * m0 + R_obj[0, c, 1] * m1 + R_obj[0, c, 2] * m2)
     t0[2] = -z_off[0]
-    slide, jam = slide_tests(R_obj, pivot, x_obj, grasp_center, P_hat, edges, hausdorff, robust, tie)
+    slide, jam = slide_tests(
+        R_obj, pivot, x_obj, grasp_center, P_hat, edges, adjacency, hausdorff, robust, tie
+    )
     t = integrate_positions(
         R_obj,
         contact,

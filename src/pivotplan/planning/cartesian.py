@@ -68,7 +68,9 @@ def place_on_table(
     # at the state it starts from.
     pivot = np.array(pivot, dtype=bool)
     pivot[0] = False
-    hull, corner_tie, hull_ptr, hull_idx, P_hat, edges, centre, slide_step, ws_min, ws_max = ctx.table_object
+    hull, corner_tie, hull_ptr, hull_idx, P_hat, edges, adjacency, centre, slide_step, ws_min, ws_max = (
+        ctx.table_object
+    )
     hausdorff, robust, tie, mu_lo, mu_hi = lim.kernel_table
     grasp = gf.kernel_grasp  # (x_obj, ref, side, center, ...), writable float copies
     t, gripper, out = table_positions(
@@ -82,6 +84,7 @@ def place_on_table(
         grasp[3],
         P_hat,
         edges,
+        adjacency,
         hausdorff,
         robust,
         tie,
@@ -116,8 +119,8 @@ def _kernels():
 def table_object(ctx) -> tuple:
     """What :func:`place_on_table` reads of a context, as the kernel takes it (made once
     per context): ``(hull (m, 3), corner band (metres), hull adjacency (2 arrays), P^
-    (k, 3), its edges (e, 2), workspace centre xy (2,), slide step (metres), workspace
-    min and max (3,))``."""
+    (k, 3), its edges (e, 2), its adjacency with the edge of each entry (3 arrays),
+    workspace centre xy (2,), slide step (metres), workspace min and max (3,))``."""
     hull_ptr, hull_idx = ctx.hull_adjacency
     return (
         ctx.hull_vertices,
@@ -126,6 +129,7 @@ def table_object(ctx) -> tuple:
         hull_idx,
         ctx.simplified_vertices,
         ctx.simplified_edges,
+        (*ctx.simplified_adjacency, ctx.simplified_adjacency_edges),
         ctx.workspace_centre_xy,
         float(ctx.slide_step),
         ctx.workspace_min,

@@ -66,7 +66,10 @@ class PlanningContext:
         )
         self.simplified_vertices = np.array(model.hull.simplified_vertices, dtype=float)
         self.simplified_edges = hull_edges(np.asarray(model.hull.simplified_faces)).astype(np.int64)
-        self.simplified_adjacency = _adjacency(len(self.simplified_vertices), self.simplified_edges)
+        # P^'s adjacency, and the edge of each entry (the Cartesian level's contact sets).
+        *self.simplified_adjacency, self.simplified_adjacency_edges = _adjacency_with_edges(
+            len(self.simplified_vertices), self.simplified_edges
+        )
         self.com = np.array(model.mesh.com, dtype=float)
         # The object as _gridsearch.one_grasp_search takes it.
         self.kernel_object = (
@@ -451,13 +454,24 @@ def _adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The neighbours of each of ``n`` vertices along ``edges (e, 2)``, as CSR arrays
     ``(indptr (n + 1,), indices (2 e,))`` int64; both empty when a vertex has no edge
     (then the kernels look at every vertex instead of descending along the edges)."""
+    indptr, indices, _ = _adjacency_with_edges(n, edges)
+    return indptr, indices
+
+
+def _adjacency_with_edges(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_adjacency`, and the row of ``edges`` each entry comes from ``(2 e,)``
+    int64 (all three empty when a vertex has no edge)."""
     both = np.concatenate([edges, edges[:, ::-1]])
-    both = both[np.lexsort((both[:, 1], both[:, 0]))]
+    rows = np.concatenate([np.arange(len(edges)), np.arange(len(edges))])
+    order = np.lexsort((both[:, 1], both[:, 0]))
+    both, rows = both[order], rows[order]
     counts = np.bincount(both[:, 0], minlength=n)
     if n == 0 or counts.min() == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        none = np.zeros(0, dtype=np.int64)
+        return none, none.copy(), none.copy()
     indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    return indptr, np.ascontiguousarray(both[:, 1], dtype=np.int64)
+    indices = np.ascontiguousarray(both[:, 1], dtype=np.int64)
+    return indptr, indices, np.ascontiguousarray(rows, dtype=np.int64)
 
 
 def _rests(tilt_per_angle: np.ndarray, tilt: float, theta_deg: float | None) -> bool:
