@@ -345,8 +345,8 @@ class PlanningContext:
         one angle only (whole degrees only; pick-and-place keeps the angle)."""
         ok = np.asarray(self.placement_ok, dtype=bool)
         if gf.index is None:
-            hit = [v for v in np.flatnonzero(ok) if _rests(self.usable_tilt(gf, int(v)), tilt, theta_deg)]
-            return np.array(hit, dtype=int)
+            rest = [v for v in np.flatnonzero(ok) if _rests(self.usable_tilt(gf, int(v)), tilt, theta_deg)]
+            return np.array(rest, dtype=int)
         if theta_deg is None:
             key = (gf.index, float(tilt))
             hit = self._end_placements.get(key)
