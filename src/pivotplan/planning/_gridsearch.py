@@ -101,9 +101,48 @@ def relative_axis_angle(R_a, R_b):
 
 
 @njit(cache=True)
+def _relative_axis_angle_into(R_a, R_b, M, axis):
+    """:func:`relative_axis_angle` into the given arrays (``M`` (3, 3): scratch, ``axis``
+    (3,)), the same arithmetic without allocating; returns the angle."""
+    _matmul3_bt(R_b, R_a, M)
+    tr = M[0, 0] + M[1, 1] + M[2, 2]
+    c = min(1.0, max(-1.0, (tr - 1.0) / 2.0))
+    angle = math.acos(c)
+    axis[0] = M[2, 1] - M[1, 2]
+    axis[1] = M[0, 2] - M[2, 0]
+    axis[2] = M[1, 0] - M[0, 1]
+    n = math.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
+    if angle < 1e-12:
+        axis[0], axis[1], axis[2] = 1.0, 0.0, 0.0
+        return 0.0
+    if n > 1e-6:
+        axis[0] /= n
+        axis[1] /= n
+        axis[2] /= n
+        return angle
+    # Near a half turn: the axis is the column of M + I with the largest norm.
+    best = 0
+    bestn = -1.0
+    for k in range(3):
+        v0 = M[0, k] + (1.0 if k == 0 else 0.0)
+        v1 = M[1, k] + (1.0 if k == 1 else 0.0)
+        v2 = M[2, k] + (1.0 if k == 2 else 0.0)
+        nn = v0 * v0 + v1 * v1 + v2 * v2
+        if nn > bestn:
+            bestn = nn
+            best = k
+    r = math.sqrt(bestn)
+    axis[0] = (M[0, best] + (1.0 if best == 0 else 0.0)) / r
+    axis[1] = (M[1, best] + (1.0 if best == 1 else 0.0)) / r
+    axis[2] = (M[2, best] + (1.0 if best == 2 else 0.0)) / r
+    return angle
+
+
+@njit(cache=True)
 def rolling_feasible(
-    R_a, R_f, F_f, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, step
-):
+    R_a, R_f, F_f, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max,
+    step, rows, heights, known, M, axis,
+):  # fmt: skip
     """Whether rolling from R_a to R_f (gripper fixed on the object by F_f) keeps the
     gripper within the tilt limit, above the table and within the workspace height,
     checked at steps of at most ``step`` radians.
@@ -111,34 +150,21 @@ def rolling_feasible(
     ``hull`` is the simplified hull P^ (inside the real hull, within ``hausdorff``):
     the real gripper height lies in ``[h, h + hausdorff]`` of the one computed on it,
     so the table test uses ``h`` and the workspace test both ends (conservative);
-    ``adj_ptr, adj_idx``: its edges (see ``GraspGeometry``).
+    ``adj_ptr, adj_idx``: its edges (see ``GraspGeometry``). Scratch, written: ``rows``
+    (m, 3) and ``heights`` (m,) of at least ``ceil(pi / step) + 1`` steps, ``known`` (3,)
+    int, ``M`` (3, 3), ``axis`` (3,) (nothing is allocated: the grid search calls this
+    for its goal cells).
     Returns (code, angle): code 0 ok, 1 tilt, 2 table, 3 workspace height.
     """
-    axis, angle = relative_axis_angle(R_a, R_f)
+    angle = _relative_axis_angle_into(R_a, R_f, M, axis)
     n = max(1, int(math.ceil(angle / step - 1e-9)))
-    rows = np.empty((n + 1, 3))
-    heights = np.empty(n + 1)
-    known = np.zeros(3, dtype=np.int64)
+    known[0] = 0
+    known[1] = 0
+    known[2] = 0
     code = _roll_code(
-        R_a,
-        axis,
-        angle,
-        n,
-        F_f,
-        hull,
-        adj_ptr,
-        adj_idx,
-        center,
-        rows,
-        heights,
-        known,
-        corners,
-        cos_tilt,
-        clearance,
-        z_min,
-        z_max,
-        hausdorff,
-    )
+        R_a, axis, angle, n, F_f, hull, adj_ptr, adj_idx, center, rows, heights, known, corners, cos_tilt,
+        clearance, z_min, z_max, hausdorff,
+    )  # fmt: skip
     return code, angle
 
 
@@ -251,6 +277,16 @@ def _roll_code(
             if h < z_min - 1e-12 or h + hausdorff > z_max + 1e-12:
                 return 3
     return 0
+
+
+@njit(cache=True, inline="always")
+def _rotation_angle_at(R_all, j, R_b):
+    """:func:`_rotation_angle` of ``R_all[j]`` (no view: a view costs reference counts)."""
+    tr = 0.0
+    for i in range(3):
+        d = R_b[i, 0] * R_all[j, i, 0] + R_b[i, 1] * R_all[j, i, 1] + R_b[i, 2] * R_all[j, i, 2]
+        tr = d if i == 0 else tr + d
+    return math.acos(min(1.0, max(-1.0, (tr - 1.0) / 2.0)))
 
 
 @njit(cache=True, inline="always")
@@ -732,14 +768,18 @@ def _release_code(
 
 @njit(cache=True)
 def _settle(
-    pending, n_pending, best, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, roll_args, release_args
-):
+    pending, n_pending, best, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr, adj_idx,
+    hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F, rows_t, heights, a_t,
+    b_t, done, M_t, R_t, axis_t
+):  # fmt: skip
     """Check the goal cells set aside (``pending[:n_pending]``: column, row, total cost,
     angle) cheapest first, in the order they were met among equal costs, until one checks
     out: it is the best of them, as it would have been had each been checked when met.
-    Those after it cost as much or more, so all are settled. ``roll_args`` and
-    ``release_args`` are the trailing arguments of :func:`rolling_feasible` and
-    :func:`_release_code` (``known`` is among the latter).
+    Those after it cost as much or more, so all are settled. The arguments after
+    ``row0`` are those of :func:`rolling_feasible` and :func:`_release_code`, and
+    scratch: ``done`` (at least ``n_pending``,) bool, ``M_t``, ``R_t`` (3, 3), ``axis_t``
+    (3,). They are handed on one by one, not in tuples: an array taken out of a tuple
+    for a call costs two reference counts, and a call has some twenty.
 
     Returns (best, j, r, goal_psi): j = -1 when none beat ``best``; with a goal set,
     ``R_goal`` (3, 3) is then overwritten with the placement turned to the path's yaw.
@@ -747,11 +787,10 @@ def _settle(
     cost a reference count per row of every loop in it.)
     """
     col = -1
-    R_t = np.eye(3)
-    axis_t = np.zeros(3)
     angle_t = 0.0
     n_t = 1
-    done = np.zeros(n_pending, dtype=np.bool_)
+    for p in range(n_pending):
+        done[p] = False
     while True:
         # The next candidate in the order of a stable sort by cost, found by a scan: a
         # settle usually ends at its first or second candidate, so no sort of them all.
@@ -767,18 +806,23 @@ def _settle(
         j = int(pending[q, 0])
         r = int(pending[q, 1])
         if not goal_set:
-            code, _ = rolling_feasible(R_col[j], R_f, F_f, *roll_args)
+            code, _ = rolling_feasible(
+                R_col[j], R_f, F_f, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance,
+                z_min, z_max, step, rows_t, heights, known, M_t, axis_t,
+            )  # fmt: skip
             if code == 0:
                 return total, j, r, pending[q, 3]
             continue
         if j != col:  # the column's roll, as the sweep made it
             col = j
-            R_t = yaw_towards(R_f, R_col[j])
-            axis_t, angle_t = relative_axis_angle(R_col[j], R_t)
+            angle_t = _roll_to_yaw(R_f, R_col[j], M_t, R_t, axis_t)  # as yaw_towards, relative_axis_angle
             n_t = max(1, int(math.ceil(angle_t / step - 1e-9)))
             known[0] = 0
             known[1] = 0
-        code = _release_code(R_col[j], axis_t, angle_t, n_t, pending[q, 3], *release_args)
+        code = _release_code(
+            R_col[j], axis_t, angle_t, n_t, pending[q, 3], x_obj, ref, side, F, hull, adj_ptr, adj_idx,
+            center, rows_t, heights, known, a_t, b_t, corners, cos_tilt, clearance, z_min, z_max, hausdorff,
+        )  # fmt: skip
         if code == 0:
             R_goal[:, :] = R_t
             return total, j, r, float(r - row0)
@@ -786,12 +830,20 @@ def _settle(
 
 
 @njit(cache=True)
-def _settle_full(pending, best, j_goal, r_goal, goal_psi, R_goal, settle_args):
+def _settle_full(
+    pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
+    adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F,
+    rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t,
+):  # fmt: skip
     """:func:`_settle` of a full ``pending`` (a safety net: its room exceeds what can be set
     aside between two settles). The path is the same as had they been settled later with
     the rest: the later ones must then cost strictly less than the best of these, so among
     equal costs the first met still wins, and the search's bound only tightens sooner."""
-    b, jj, rr, psi = _settle(pending, pending.shape[0], best, R_goal, *settle_args)
+    b, jj, rr, psi = _settle(
+        pending, pending.shape[0], best, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr,
+        adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F, rows_t,
+        heights, a_t, b_t, done_t, M_t, R_t, axis_t,
+    )  # fmt: skip
     if jj >= 0:
         return b, jj, rr, psi
     return best, j_goal, r_goal, goal_psi
@@ -933,51 +985,21 @@ def grid_search(cells, geom, lim, start):
     reached = 0
     code2 = 0
     c = np.full(nr, _INF)
-    fill_args = (
-        d,
-        n_axis,
-        R_s,
-        hull,
-        edges,
-        hausdorff,
-        robust,
-        gravity_ok,
-        plane_x,
-        center,
-        com,
-        com_margin,
-        grasp_margin,
-        lever_margin,
-        max_force,
-        plane_y,
-        dz_plane,
-        max_turn,
-        tie,
-        band,
-        low_off,
-        np.concatenate((free_table, free_table)),
-        np.concatenate((goal_lookup, goal_lookup)),
-        base,
-        row_lo,
-        clearance,
-        z_min,
-        z_max,
-        R_col,
-        basic,
-        tneed,
-        feasible,
-        goal_cells,
-        np.empty(hull.shape[0]),
-        np.empty(hull.shape[0]),
-        np.empty(hull.shape[0]),
-        adj_ptr,
-        adj_idx,
-        np.empty(J1),
-        pre_h,
-        pre_basic,
-        pre_tneed,
-    )
-    _fill_columns(0, min(J1, _BLOCK), *fill_args)
+    # What _fill_columns takes besides the records' fields: the grasp's tables twice
+    # over, and scratch. Every call in the column loop hands its arrays on one by one:
+    # an array taken out of a tuple for a call costs two reference counts.
+    free2 = np.concatenate((free_table, free_table))
+    goal2 = np.concatenate((goal_lookup, goal_lookup))
+    zs = np.empty(hull.shape[0])
+    xs = np.empty(hull.shape[0])
+    ys = np.empty(hull.shape[0])
+    col_h = np.empty(J1)
+    _fill_columns(
+        0, min(J1, _BLOCK), d, n_axis, R_s, hull, edges, hausdorff, robust, gravity_ok, plane_x, center, com,
+        com_margin, grasp_margin, lever_margin, max_force, plane_y, dz_plane, max_turn, tie, band, low_off,
+        free2, goal2, base, row_lo, clearance, z_min, z_max, R_col, basic, tneed, feasible, goal_cells, zs,
+        xs, ys, adj_ptr, adj_idx, col_h, pre_h, pre_basic, pre_tneed,
+    )  # fmt: skip
     filled = min(J1, _BLOCK)  # columns 0 .. filled - 1 are computed
     sstate = np.zeros(J1, dtype=np.int8)  # stable[j]: 0 unknown, 1 yes, 2 no
     any_source = False
@@ -1009,33 +1031,11 @@ def grid_search(cells, geom, lim, start):
     # reference count per row of each loop in it. Were it full, settling then gives the
     # same path: see _settle_full.)
     pending = np.empty((9 * (nr if goal_set else 1) + 16, 4))
+    done_t = np.empty(pending.shape[0], dtype=np.bool_)  # _settle's scratch
     n_pending = 0
     settle_at = J1
     gap = 1
-    # The trailing arguments of the stage-2 checks.
-    roll_args = (hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, step)
-    release_args = (
-        x_obj,
-        ref,
-        side,
-        F,
-        hull,
-        adj_ptr,
-        adj_idx,
-        center,
-        rows_t,
-        heights,
-        known,
-        a_t,
-        b_t,
-        corners,
-        cos_tilt,
-        clearance,
-        z_min,
-        z_max,
-        hausdorff,
-    )
-    settle_args = (goal_set, R_col, R_f, F_f, known, step, row0, roll_args, release_args)
+    # The roll of a goal set's column (and scratch of the stage-2 checks).
     R_t = np.eye(3)
     M_t = np.empty((3, 3))
     axis_t = np.zeros(3)
@@ -1049,7 +1049,11 @@ def grid_search(cells, geom, lim, start):
         if j_goal >= 0 and settle_at == J1:
             settle_at = j  # the first path is known: settle from here on
         if n_pending > 0 and j >= settle_at:
-            b, jj, rr, psi = _settle(pending, n_pending, best, R_goal, *settle_args)
+            b, jj, rr, psi = _settle(
+                pending, n_pending, best, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr,
+                adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F,
+                rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t,
+            )  # fmt: skip
             if jj >= 0:
                 best, j_goal, r_goal, goal_psi = b, jj, rr, psi
             n_pending = 0
@@ -1068,13 +1072,25 @@ def grid_search(cells, geom, lim, start):
                 # when that is more than max_turn (only then does _swing_ok read them).
                 if filled < J1 and filled <= e:
                     hi = min(J1, max(e + 1, filled + _BLOCK))
-                    _fill_columns(filled, hi, *fill_args)
+                    _fill_columns(
+                        filled, hi, d, n_axis, R_s, hull, edges, hausdorff, robust, gravity_ok, plane_x,
+                        center, com, com_margin, grasp_margin, lever_margin, max_force, plane_y, dz_plane,
+                        max_turn, tie, band, low_off, free2, goal2, base, row_lo, clearance, z_min, z_max,
+                        R_col, basic, tneed, feasible, goal_cells, zs, xs, ys, adj_ptr, adj_idx, col_h,
+                        pre_h, pre_basic, pre_tneed,
+                    )  # fmt: skip
                     filled = hi
                 if basic[e] and max_turn < tneed[e] <= max_swing:
                     reach = e + int(math.ceil(tneed[e] * 180.0 / math.pi - 1e-9))
                     if filled < J1 and filled <= reach:
                         hi = min(J1, max(reach + 1, filled + _BLOCK))
-                        _fill_columns(filled, hi, *fill_args)
+                        _fill_columns(
+                            filled, hi, d, n_axis, R_s, hull, edges, hausdorff, robust, gravity_ok, plane_x,
+                            center, com, com_margin, grasp_margin, lever_margin, max_force, plane_y, dz_plane,
+                            max_turn, tie, band, low_off, free2, goal2, base, row_lo, clearance, z_min, z_max,
+                            R_col, basic, tneed, feasible, goal_cells, zs, xs, ys, adj_ptr, adj_idx, col_h,
+                            pre_h, pre_basic, pre_tneed,
+                        )  # fmt: skip
                         filled = hi
                 if not _swing_ok(e, basic, tneed, max_turn, max_swing):
                     break
@@ -1138,7 +1154,7 @@ def grid_search(cells, geom, lim, start):
             r = int(round(g)) + row0
             if r < 0 or r >= nr or c[r] >= best:
                 continue
-            angle0 = _rotation_angle(R_col[j], R_f)
+            angle0 = _rotation_angle_at(R_col, j, R_f)
             roll0 = angle0 * 180.0 / math.pi
             if cmin + roll0 >= best:
                 continue
@@ -1158,8 +1174,10 @@ def grid_search(cells, geom, lim, start):
             if j_goal >= 0:  # a path is known: better ones are checked at the end
                 if n_pending == pending.shape[0]:
                     best, j_goal, r_goal, goal_psi = _settle_full(
-                        pending, best, j_goal, r_goal, goal_psi, R_goal, settle_args
-                    )
+                        pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known,
+                        step, row0, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance,
+                        z_min, z_max, x_obj, ref, side, F, rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t
+                    )  # fmt: skip
                     n_pending = 0
                 pending[n_pending, 0] = j
                 pending[n_pending, 1] = r
@@ -1167,7 +1185,10 @@ def grid_search(cells, geom, lim, start):
                 pending[n_pending, 3] = g
                 n_pending += 1
                 continue
-            code, angle = rolling_feasible(R_col[j], R_f, F_f, *roll_args)
+            code, angle = rolling_feasible(
+                R_col[j], R_f, F_f, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance,
+                z_min, z_max, step, rows_t, heights, known, M_t, axis_t,
+            )  # fmt: skip
             if code != 0:
                 code2 = code
                 continue
@@ -1208,8 +1229,11 @@ def grid_search(cells, geom, lim, start):
                         theta = theta0 + (i - row0) - d * j
                         if n_pending == pending.shape[0]:
                             best, j_goal, r_goal, goal_psi = _settle_full(
-                                pending, best, j_goal, r_goal, goal_psi, R_goal, settle_args
-                            )
+                                pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f,
+                                known, step, row0, hull, adj_ptr, adj_idx, hausdorff, corners, center,
+                                cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F, rows_t, heights, a_t,
+                                b_t, done_t, M_t, R_t, axis_t
+                            )  # fmt: skip
                             n_pending = 0
                         pending[n_pending, 0] = j
                         pending[n_pending, 1] = i
@@ -1233,7 +1257,10 @@ def grid_search(cells, geom, lim, start):
                 continue
             reached += 1
             theta = theta0 + (r - row0) - d * j
-            code = _release_code(Rj, axis_t, angle_t, n_t, theta, *release_args)
+            code = _release_code(
+                Rj, axis_t, angle_t, n_t, theta, x_obj, ref, side, F, hull, adj_ptr, adj_idx, center, rows_t,
+                heights, known, a_t, b_t, corners, cos_tilt, clearance, z_min, z_max, hausdorff,
+            )  # fmt: skip
             angle = angle_t
             if code != 0:
                 code2 = code
@@ -1247,7 +1274,11 @@ def grid_search(cells, geom, lim, start):
                 R_goal[:, :] = R_t
             break
     if n_pending > 0:  # the goal cells set aside: the best of them, if one beats the path known
-        b, jj, rr, psi = _settle(pending, n_pending, best, R_goal, *settle_args)
+        b, jj, rr, psi = _settle(
+            pending, n_pending, best, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr,
+            adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F,
+            rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t,
+        )  # fmt: skip
         if jj >= 0:
             best, j_goal, r_goal, goal_psi = b, jj, rr, psi
     return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal, last
