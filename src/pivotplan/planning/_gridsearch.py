@@ -18,12 +18,18 @@ from __future__ import annotations
 
 import math
 
+import numba.core.cpu
 import numpy as np
 from numba import njit
 
 _INF = np.inf
-#: Columns filled per call of _fill_columns (a call costs about 0.3 us of reference counting).
+#: Columns filled per call of _fill_columns (and roll steps per call of the roll's tables).
 _BLOCK = 16
+#: The option that compiles a kernel without numba's runtime (``_nrt``): no reference
+#: counts, so no arrays made. The kernels that make none take it (they and the kernels
+#: they call: numba compiles a callee with its caller's options); without the option (a
+#: numba that lacks it) they run all the same, with the counts.
+_NO_RUNTIME = {"_nrt": False} if hasattr(numba.core.cpu.CPUTargetOptions, "_nrt") else {}
 #: cos and sin of the grid rows' angles, -180 .. 179 degrees (a screen; see grid_rows).
 _ROW_COS = np.cos(np.radians(np.arange(360) - 180.0))
 _ROW_SIN = np.sin(np.radians(np.arange(360) - 180.0))
@@ -56,7 +62,7 @@ def _matmul3(A, B, out):
             out[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c]
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def _matmul3_bt(A, B, out):
     """``out = A @ B.T`` for 3x3 matrices, unrolled."""
     for r in range(3):
@@ -100,7 +106,7 @@ def relative_axis_angle(R_a, R_b):
     return axis / math.sqrt(bestn), angle
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def _relative_axis_angle_into(R_a, R_b, M, axis):
     """:func:`relative_axis_angle` into the given arrays (``M`` (3, 3): scratch, ``axis``
     (3,)), the same arithmetic without allocating; returns the angle."""
@@ -138,7 +144,7 @@ def _relative_axis_angle_into(R_a, R_b, M, axis):
     return angle
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def rolling_feasible(
     R_a, R_f, F_f, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max,
     step, rows, heights, known, M, axis,
@@ -168,7 +174,7 @@ def rolling_feasible(
     return code, angle
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def _roll_rows(R_a, axis, angle, n, rows, filled, upto):
     """Rows ``filled .. upto`` of the roll's table: ``rows[k]`` is the third row of
     ``Rot(axis, angle k / n) @ R_a`` (the world z of object-frame directions at step k).
@@ -187,7 +193,7 @@ def _roll_rows(R_a, axis, angle, n, rows, filled, upto):
     return max(filled, upto + 1)
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def _roll_heights(rows, center, hull, adj_ptr, adj_idx, heights, known, upto):
     """Steps ``known[1] .. upto`` of the roll's ``heights``: the gripper origin's height
     with P^ resting on the table, from the rows of :func:`_roll_rows` (known up to
@@ -223,7 +229,7 @@ def _roll_heights(rows, center, hull, adj_ptr, adj_idx, heights, known, upto):
     known[2] = u
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def _roll_code(
     R_a,
     axis,
@@ -253,15 +259,15 @@ def _roll_code(
     the steps of each that are known, and holds the last step's lowest vertex (updated).
     Returns the code: 0 ok, 1 tilt, 2 table, 3 workspace height.
     """
-    gz = np.empty(3)
     for pass_ in range(2):  # tilt first: no geometry needed, and the usual failure
         for k in range(n + 1):
             if k >= known[0]:  # a few steps at a time: each call costs more than a step
                 known[0] = _roll_rows(R_a, axis, angle, n, rows, known[0], min(n, k + _BLOCK - 1))
-            for c in range(3):
-                gz[c] = rows[k, 0] * F_f[0, c] + rows[k, 1] * F_f[1, c] + rows[k, 2] * F_f[2, c]
+            gz0 = rows[k, 0] * F_f[0, 0] + rows[k, 1] * F_f[1, 0] + rows[k, 2] * F_f[2, 0]
+            gz1 = rows[k, 0] * F_f[0, 1] + rows[k, 1] * F_f[1, 1] + rows[k, 2] * F_f[2, 1]
+            gz2 = rows[k, 0] * F_f[0, 2] + rows[k, 1] * F_f[1, 2] + rows[k, 2] * F_f[2, 2]
             if pass_ == 0:
-                if -gz[2] < cos_tilt - 1e-12:
+                if -gz2 < cos_tilt - 1e-12:
                     return 1
                 continue
             if k >= known[1]:  # k == known[1]: the steps are visited in order
@@ -269,7 +275,7 @@ def _roll_code(
             h = heights[k]
             low = _INF
             for q in range(corners.shape[0]):
-                zz = gz[0] * corners[q, 0] + gz[1] * corners[q, 1] + gz[2] * corners[q, 2]
+                zz = gz0 * corners[q, 0] + gz1 * corners[q, 1] + gz2 * corners[q, 2]
                 if zz < low:
                     low = zz
             if h + low < clearance - 1e-12:
@@ -371,7 +377,7 @@ def yaw_towards(R_v, R_ref):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def _roll_to_yaw(R_f, Rj, M, R_t, axis_t):
     """``R_t = yaw_towards(R_f, Rj)`` and ``axis_t, angle = relative_axis_angle(Rj, R_t)``
     into the given arrays (``M``: scratch), the same arithmetic without allocating;
@@ -399,12 +405,10 @@ def _roll_to_yaw(R_f, Rj, M, R_t, axis_t):
         axis_t[1] /= n
         axis_t[2] /= n
         return angle
-    a, angle = relative_axis_angle(Rj, R_t)  # near a half turn: rare
-    axis_t[:] = a
-    return angle
+    return _relative_axis_angle_into(Rj, R_t, M, axis_t)  # near a half turn: rare
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def _frame(theta_deg, x_obj, ref, side, out):
     """Gripper-to-object rotation at relative angle ``theta_deg`` (columns x, y, z)."""
     t = theta_deg * math.pi / 180.0
@@ -419,7 +423,7 @@ def _frame(theta_deg, x_obj, ref, side, out):
     out[2, 1] = out[0, 2] * out[1, 0] - out[1, 2] * out[0, 0]
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def _fill_columns(
     j_lo,
     j_hi,
@@ -467,8 +471,7 @@ def _fill_columns(
     pre_tneed,
 ):
     """Compute columns ``j_lo .. j_hi - 1`` of the grid on demand: object rotation,
-    stability, usable cells. Several columns per call: a call with this many arrays costs
-    about 0.3 us of reference counting, close to a column's own work.
+    stability, usable cells. Several columns per call (a block is vectorised better).
 
     ``free_table, goal_lookup`` (720,): the grasp's tables of 360 relative angles, twice
     over, so that a column's rows never wrap around.
@@ -487,9 +490,8 @@ def _fill_columns(
     up vector (a placement at another yaw: none of them depends on the yaw), read
     instead of computed; (0,) to compute them here.
     """
-    # No array is made or handed on per column (a view or an array argument costs two
-    # reference counts, as much as a column's rows): the rotation is kept in scalars, the
-    # rows are made for the whole block at the end.
+    # No array is made per column: the rotation is kept in scalars, the rows are made for
+    # the whole block at the end.
     given = pre_h.shape[0] > 0
     px0, px1, px2 = plane_x[0], plane_x[1], plane_x[2]
     py0, py1, py2 = plane_y[0], plane_y[1], plane_y[2]
@@ -647,7 +649,7 @@ def _fill_columns(
                    clearance, z_min, z_max, hausdorff, feasible, goal_cells)  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def _feasible_rows(
     j_lo, j_hi, heights, d, band, low_off, free_table, goal_lookup, base, row_lo, clearance, z_min, z_max,
     hausdorff, feasible, goal_cells,
@@ -701,7 +703,7 @@ def _swing_ok(j, basic, tneed, max_turn, max_swing):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def _release_code(
     Rj,
     axis_t,
@@ -766,7 +768,7 @@ def _release_code(
     )
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def _settle(
     pending, n_pending, best, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr, adj_idx,
     hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F, rows_t, heights, a_t,
@@ -778,13 +780,12 @@ def _settle(
     Those after it cost as much or more, so all are settled. The arguments after
     ``row0`` are those of :func:`rolling_feasible` and :func:`_release_code`, and
     scratch: ``done`` (at least ``n_pending``,) bool, ``M_t``, ``R_t`` (3, 3), ``axis_t``
-    (3,). They are handed on one by one, not in tuples: an array taken out of a tuple
-    for a call costs two reference counts, and a call has some twenty.
+    (3,). Compiled without numba's runtime, as its callers and callees are: it makes no
+    array.
 
     Returns (best, j, r, goal_psi): j = -1 when none beat ``best``; with a goal set,
     ``R_goal`` (3, 3) is then overwritten with the placement turned to the path's yaw.
-    (Only numbers are returned: an array assigned within grid_search's column loop would
-    cost a reference count per row of every loop in it.)
+    (Only numbers are returned.)
     """
     col = -1
     angle_t = 0.0
@@ -824,12 +825,14 @@ def _settle(
             center, rows_t, heights, known, a_t, b_t, corners, cos_tilt, clearance, z_min, z_max, hausdorff,
         )  # fmt: skip
         if code == 0:
-            R_goal[:, :] = R_t
+            for u in range(3):  # R_goal[:, :] = R_t (a slice's copy needs the runtime)
+                for w in range(3):
+                    R_goal[u, w] = R_t[u, w]
             return total, j, r, float(r - row0)
     return best, -1, -1, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, **_NO_RUNTIME)
 def _settle_full(
     pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
     adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F,
@@ -986,8 +989,7 @@ def grid_search(cells, geom, lim, start):
     code2 = 0
     c = np.full(nr, _INF)
     # What _fill_columns takes besides the records' fields: the grasp's tables twice
-    # over, and scratch. Every call in the column loop hands its arrays on one by one:
-    # an array taken out of a tuple for a call costs two reference counts.
+    # over, and scratch (the sweep makes no array: see _sweep_columns).
     free2 = np.concatenate((free_table, free_table))
     goal2 = np.concatenate((goal_lookup, goal_lookup))
     zs = np.empty(hull.shape[0])
@@ -1027,9 +1029,7 @@ def grid_search(cells, geom, lim, start):
     # further apart (1, 2, 4, then every 8 after the first path) and at the end: a few
     # roll checks instead of tens, and a bound still tight enough to stop the sweep.
     # Between two settles at most 8 columns set cells aside (one each for a single goal):
-    # room for 9. (Never reassigned: an array reassigned within the column loop costs a
-    # reference count per row of each loop in it. Were it full, settling then gives the
-    # same path: see _settle_full.)
+    # room for 9. (Were it full, settling then gives the same path: see _settle_full.)
     pending = np.empty((9 * (nr if goal_set else 1) + 16, 4))
     done_t = np.empty(pending.shape[0], dtype=np.bool_)  # _settle's scratch
     n_pending = 0
@@ -1045,6 +1045,39 @@ def grid_search(cells, geom, lim, start):
     # cost so far plus the least stage-2 roll from any later column (every path's cost
     # only grows from column to column).
     k0, rho, phi0 = _roll_cosine(n_axis, R_s, R_f, goal_set)
+    best, j_goal, r_goal, goal_psi, reached, code2, last = _sweep_columns(
+        (
+            F, F_f, J1, M_t, R_col, R_f, R_goal, R_s, R_t, a_t, adj_idx, adj_ptr, angle_t, axis_t, b_t,
+            band, base, basic, best, c, center, clearance, code2, col_h, com, com_margin, corners,
+            cos_tilt, d, delta, done_t, dz_plane, edges, exact_goal, feasible, filled, free2, gap, goal2,
+            goal_cells, goal_psi, goal_set, grasp_margin, gravity_ok, hausdorff, heights, hull, i, j_goal,
+            k0, known, last, lever_margin, low_off, max_force, max_swing, max_turn, n_axis, n_pending,
+            n_t, nr, pending, phi0, plane_x, plane_y, post, pre, pre_basic, pre_h, pre_tneed, r_goal,
+            reached, ref, rho, robust, row0, row_lo, rows_t, settle_at, side, sstate, stable, step, t,
+            theta0, tie, tneed, tried, x_obj, xs, ys, z_max, z_min, zs,
+        ),
+    )  # fmt: skip
+    return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal, last
+
+
+@njit(cache=True, **_NO_RUNTIME)
+def _sweep_columns(state):
+    """:func:`grid_search`'s sweep over the columns and its last settle, compiled without
+    numba's runtime (no reference counts: they were a fifth of the search's time), so
+    it makes no array: grid_search makes them all and hands them in, with its numbers,
+    in ``state`` (the names grid_search gives them, in alphabetical order).
+
+    Returns ``(best, j_goal, r_goal, goal_psi, reached, stage2_code, last)``."""
+    (
+        F, F_f, J1, M_t, R_col, R_f, R_goal, R_s, R_t, a_t, adj_idx, adj_ptr, angle_t, axis_t, b_t, band,
+        base, basic, best, c, center, clearance, code2, col_h, com, com_margin, corners, cos_tilt, d,
+        delta, done_t, dz_plane, edges, exact_goal, feasible, filled, free2, gap, goal2, goal_cells,
+        goal_psi, goal_set, grasp_margin, gravity_ok, hausdorff, heights, hull, i, j_goal, k0, known,
+        last, lever_margin, low_off, max_force, max_swing, max_turn, n_axis, n_pending, n_t, nr, pending,
+        phi0, plane_x, plane_y, post, pre, pre_basic, pre_h, pre_tneed, r_goal, reached, ref, rho, robust,
+        row0, row_lo, rows_t, settle_at, side, sstate, stable, step, t, theta0, tie, tneed, tried, x_obj,
+        xs, ys, z_max, z_min, zs,
+    ) = state  # fmt: skip
     for j in range(J1):
         if j_goal >= 0 and settle_at == J1:
             settle_at = j  # the first path is known: settle from here on
@@ -1271,7 +1304,9 @@ def grid_search(cells, geom, lim, start):
                 j_goal = j
                 r_goal = r
                 goal_psi = float(r - row0)
-                R_goal[:, :] = R_t
+                for u in range(3):  # R_goal[:, :] = R_t (a slice's copy needs the runtime)
+                    for w in range(3):
+                        R_goal[u, w] = R_t[u, w]
             break
     if n_pending > 0:  # the goal cells set aside: the best of them, if one beats the path known
         b, jj, rr, psi = _settle(
@@ -1281,7 +1316,7 @@ def grid_search(cells, geom, lim, start):
         )  # fmt: skip
         if jj >= 0:
             best, j_goal, r_goal, goal_psi = b, jj, rr, psi
-    return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal, last
+    return best, j_goal, r_goal, goal_psi, reached, code2, last
 
 
 @njit(cache=True)
