@@ -30,6 +30,8 @@ _BLOCK = 16
 #: they call: numba compiles a callee with its caller's options); without the option (a
 #: numba that lacks it) they run all the same, with the counts.
 _NO_RUNTIME = {"_nrt": False} if hasattr(numba.core.cpu.CPUTargetOptions, "_nrt") else {}
+#: ``njit(cache=True)`` without the runtime, as a decorator.
+_njit_no_runtime = njit(cache=True, **_NO_RUNTIME)  # type: ignore[call-overload]
 #: cos and sin of the grid rows' angles, -180 .. 179 degrees (a screen; see grid_rows).
 _ROW_COS = np.cos(np.radians(np.arange(360) - 180.0))
 _ROW_SIN = np.sin(np.radians(np.arange(360) - 180.0))
@@ -62,7 +64,7 @@ def _matmul3(A, B, out):
             out[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c]
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _matmul3_bt(A, B, out):
     """``out = A @ B.T`` for 3x3 matrices, unrolled."""
     for r in range(3):
@@ -106,7 +108,7 @@ def relative_axis_angle(R_a, R_b):
     return axis / math.sqrt(bestn), angle
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _relative_axis_angle_into(R_a, R_b, M, axis):
     """:func:`relative_axis_angle` into the given arrays (``M`` (3, 3): scratch, ``axis``
     (3,)), the same arithmetic without allocating; returns the angle."""
@@ -144,7 +146,7 @@ def _relative_axis_angle_into(R_a, R_b, M, axis):
     return angle
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def rolling_feasible(
     R_a, R_f, F_f, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max,
     step, rows, heights, known, M, axis,
@@ -174,7 +176,7 @@ def rolling_feasible(
     return code, angle
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _roll_rows(R_a, axis, angle, n, rows, filled, upto):
     """Rows ``filled .. upto`` of the roll's table: ``rows[k]`` is the third row of
     ``Rot(axis, angle k / n) @ R_a`` (the world z of object-frame directions at step k).
@@ -193,7 +195,7 @@ def _roll_rows(R_a, axis, angle, n, rows, filled, upto):
     return max(filled, upto + 1)
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _roll_heights(rows, center, hull, adj_ptr, adj_idx, heights, known, upto):
     """Steps ``known[1] .. upto`` of the roll's ``heights``: the gripper origin's height
     with P^ resting on the table, from the rows of :func:`_roll_rows` (known up to
@@ -229,7 +231,7 @@ def _roll_heights(rows, center, hull, adj_ptr, adj_idx, heights, known, upto):
     known[2] = u
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _roll_code(
     R_a,
     axis,
@@ -377,7 +379,7 @@ def yaw_towards(R_v, R_ref):
     return out
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _roll_to_yaw(R_f, Rj, M, R_t, axis_t):
     """``R_t = yaw_towards(R_f, Rj)`` and ``axis_t, angle = relative_axis_angle(Rj, R_t)``
     into the given arrays (``M``: scratch), the same arithmetic without allocating;
@@ -408,7 +410,7 @@ def _roll_to_yaw(R_f, Rj, M, R_t, axis_t):
     return _relative_axis_angle_into(Rj, R_t, M, axis_t)  # near a half turn: rare
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _frame(theta_deg, x_obj, ref, side, out):
     """Gripper-to-object rotation at relative angle ``theta_deg`` (columns x, y, z)."""
     t = theta_deg * math.pi / 180.0
@@ -423,7 +425,7 @@ def _frame(theta_deg, x_obj, ref, side, out):
     out[2, 1] = out[0, 2] * out[1, 0] - out[1, 2] * out[0, 0]
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _fill_columns(
     j_lo,
     j_hi,
@@ -649,7 +651,7 @@ def _fill_columns(
                    clearance, z_min, z_max, hausdorff, feasible, goal_cells)  # fmt: skip
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _feasible_rows(
     j_lo, j_hi, heights, d, band, low_off, free_table, goal_lookup, base, row_lo, clearance, z_min, z_max,
     hausdorff, feasible, goal_cells,
@@ -703,7 +705,7 @@ def _swing_ok(j, basic, tneed, max_turn, max_swing):
     return True
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _release_code(
     Rj,
     axis_t,
@@ -768,7 +770,7 @@ def _release_code(
     )
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _settle(
     pending, n_pending, best, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr, adj_idx,
     hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F, rows_t, heights, a_t,
@@ -832,7 +834,7 @@ def _settle(
     return best, -1, -1, 0.0
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _settle_full(
     pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
     adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F,
@@ -1060,7 +1062,7 @@ def grid_search(cells, geom, lim, start):
     return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal, last
 
 
-@njit(cache=True, **_NO_RUNTIME)
+@_njit_no_runtime
 def _sweep_columns(state):
     """:func:`grid_search`'s sweep over the columns and its last settle, compiled without
     numba's runtime (no reference counts: they were a fifth of the search's time), so
