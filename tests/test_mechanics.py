@@ -233,3 +233,21 @@ def test_held_motion_sums_the_angles_and_steps_of_a_screw_motion():
     rot, trans = held_motion(R, p, True)
     assert rot == pytest.approx(50.0, abs=1e-4)
     assert trans == pytest.approx(0.050, rel=1e-12)
+
+
+def test_adjacency_names_each_entry_s_edge():
+    # The CSR adjacency the Cartesian level walks: each vertex's neighbours in increasing
+    # order, and for each entry the row of ``edges`` it comes from (read for the order of
+    # the edge's ends). A tetrahedron by hand; a vertex with no edge: none at all.
+    from pivotplan.planning.context import _adjacency, _adjacency_with_edges
+
+    edges = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]], dtype=np.int64)[::-1]
+    ptr, idx, row = _adjacency_with_edges(4, edges)
+    np.testing.assert_array_equal(ptr, [0, 3, 6, 9, 12])
+    for v in range(4):
+        nbrs = idx[ptr[v] : ptr[v + 1]]
+        np.testing.assert_array_equal(nbrs, sorted(set(range(4)) - {v}))
+        for w, e in zip(nbrs, row[ptr[v] : ptr[v + 1]], strict=True):
+            assert sorted(edges[e]) == sorted((v, w))
+    np.testing.assert_array_equal(_adjacency(4, edges)[1], idx)
+    assert all(len(a) == 0 for a in _adjacency_with_edges(5, edges))
