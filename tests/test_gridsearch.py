@@ -296,13 +296,27 @@ def test_one_angle_free_lookup_is_the_array_lookup():
 
 
 def test_the_rotation_angle_alone_is_relative_axis_angles_bit_for_bit():
-    from pivotplan.geometry.rotations import matrix_from_quaternion
-    from pivotplan.planning._gridsearch import _rotation_angle, relative_axis_angle
+    # The angle alone, and axis and angle into given arrays, as relative_axis_angle makes
+    # them: no turn, random turns, and turns within 1e-7 rad of a half turn (the axis from
+    # the columns of M + I).
+    from pivotplan.geometry.rotations import matrix_from_axis_angle, matrix_from_quaternion
+    from pivotplan.planning._gridsearch import (
+        _relative_axis_angle_into,
+        _rotation_angle_at,
+        relative_axis_angle,
+    )
 
-    R = matrix_from_quaternion(np.random.default_rng(1).normal(size=(4000, 4)))
+    rng = np.random.default_rng(1)
+    R = matrix_from_quaternion(rng.normal(size=(4000, 4)))
     R[1] = R[0]  # no turn at all
+    for k in range(2, 200, 2):  # a half turn, less up to 1e-7 rad, about a random axis
+        R[k + 1] = matrix_from_axis_angle(rng.normal(size=3), np.pi - rng.uniform(0, 1e-7)) @ R[k]
+    M, axis = np.empty((3, 3)), np.empty(3)
     for a, b in zip(R[::2], R[1::2], strict=True):
-        assert _rotation_angle(a, b) == relative_axis_angle(a, b)[1]
+        want_axis, want = relative_axis_angle(a, b)
+        assert _rotation_angle_at(a[None], 0, b) == want
+        assert _relative_axis_angle_into(a, b, M, axis) == want
+        np.testing.assert_array_equal(axis, want_axis)
 
 
 def _grid_rows_by_rotation(n_axis, G_s, tilt):
@@ -376,7 +390,7 @@ def test_the_roll_floor_bounds_every_later_columns_roll(goal_set):
         _roll_floor,
         _roll_to_yaw,
         _rotate_axis_angle,
-        _rotation_angle,
+        _rotation_angle_at,
     )
 
     rng = np.random.default_rng(7)
@@ -402,7 +416,7 @@ def test_the_roll_floor_bounds_every_later_columns_roll(goal_set):
                 if goal_set:
                     roll[j] = _roll_to_yaw(R_f, Rj, M, R_t, axis_t)
                 else:
-                    roll[j] = _rotation_angle(Rj, R_f)
+                    roll[j] = _rotation_angle_at(Rj[None], 0, R_f)
             later = np.minimum.accumulate(np.degrees(roll)[::-1])[::-1]
             floor = np.array([_roll_floor(j, d, J1, k0, rho, phi0) for j in range(J1)])
             assert np.all(floor <= later)

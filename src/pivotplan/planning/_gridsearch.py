@@ -289,21 +289,12 @@ def _roll_code(
 
 @njit(cache=True, inline="always")
 def _rotation_angle_at(R_all, j, R_b):
-    """:func:`_rotation_angle` of ``R_all[j]`` (no view: a view costs reference counts)."""
+    """The angle of :func:`relative_axis_angle` of ``R_all[j]`` and ``R_b`` alone, the
+    same arithmetic without its arrays (the trace of ``R_b @ R_all[j].T``; the rotation
+    read in place: a view of it would cost reference counts)."""
     tr = 0.0
     for i in range(3):
         d = R_b[i, 0] * R_all[j, i, 0] + R_b[i, 1] * R_all[j, i, 1] + R_b[i, 2] * R_all[j, i, 2]
-        tr = d if i == 0 else tr + d
-    return math.acos(min(1.0, max(-1.0, (tr - 1.0) / 2.0)))
-
-
-@njit(cache=True, inline="always")
-def _rotation_angle(R_a, R_b):
-    """The angle of :func:`relative_axis_angle` alone, the same arithmetic without its
-    arrays (the trace of ``R_b @ R_a.T``)."""
-    tr = 0.0
-    for i in range(3):
-        d = R_b[i, 0] * R_a[i, 0] + R_b[i, 1] * R_a[i, 1] + R_b[i, 2] * R_a[i, 2]
         tr = d if i == 0 else tr + d
     return math.acos(min(1.0, max(-1.0, (tr - 1.0) / 2.0)))
 
