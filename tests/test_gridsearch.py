@@ -309,14 +309,20 @@ def test_the_rotation_angle_alone_is_relative_axis_angles_bit_for_bit():
     rng = np.random.default_rng(1)
     R = matrix_from_quaternion(rng.normal(size=(4000, 4)))
     R[1] = R[0]  # no turn at all
+    turn_axes = rng.normal(size=(100, 3))
+    turn_axes /= np.linalg.norm(turn_axes, axis=1)[:, None]
     for k in range(2, 200, 2):  # a half turn, less up to 1e-7 rad, about a random axis
-        R[k + 1] = matrix_from_axis_angle(rng.normal(size=3), np.pi - rng.uniform(0, 1e-7)) @ R[k]
+        R[k + 1] = matrix_from_axis_angle(turn_axes[k // 2 - 1], np.pi - rng.uniform(0, 1e-7)) @ R[k]
     M, axis = np.empty((3, 3)), np.empty(3)
     for a, b in zip(R[::2], R[1::2], strict=True):
         want_axis, want = relative_axis_angle(a, b)
         assert _rotation_angle_at(a[None], 0, b) == want
         assert _relative_axis_angle_into(a, b, M, axis) == want
         np.testing.assert_array_equal(axis, want_axis)
+    for k in range(2, 200, 2):  # the half turns' axes, up to their sign
+        axis, angle = relative_axis_angle(R[k], R[k + 1])
+        assert angle > np.pi - 2e-7
+        assert abs(abs(axis @ turn_axes[k // 2 - 1]) - 1.0) < 1e-6
 
 
 def _grid_rows_by_rotation(n_axis, G_s, tilt):

@@ -76,42 +76,16 @@ def _matmul3_bt(A, B, out):
 @njit(cache=True)
 def relative_axis_angle(R_a, R_b):
     """Axis and angle of ``R_b @ R_a.T`` (angle in [0, pi])."""
-    M = np.empty((3, 3))
-    _matmul3_bt(R_b, R_a, M)
-    tr = M[0, 0] + M[1, 1] + M[2, 2]
-    c = min(1.0, max(-1.0, (tr - 1.0) / 2.0))
-    angle = math.acos(c)
     axis = np.empty(3)
-    axis[0] = M[2, 1] - M[1, 2]
-    axis[1] = M[0, 2] - M[2, 0]
-    axis[2] = M[1, 0] - M[0, 1]
-    n = math.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
-    if angle < 1e-12:
-        axis[0], axis[1], axis[2] = 1.0, 0.0, 0.0
-        return axis, 0.0
-    if n > 1e-6:
-        return axis / n, angle
-    # Near a half turn: the axis is the column of M + I with the largest norm.
-    best = 0
-    bestn = -1.0
-    for k in range(3):
-        v0 = M[0, k] + (1.0 if k == 0 else 0.0)
-        v1 = M[1, k] + (1.0 if k == 1 else 0.0)
-        v2 = M[2, k] + (1.0 if k == 2 else 0.0)
-        nn = v0 * v0 + v1 * v1 + v2 * v2
-        if nn > bestn:
-            bestn = nn
-            best = k
-    axis[0] = M[0, best] + (1.0 if best == 0 else 0.0)
-    axis[1] = M[1, best] + (1.0 if best == 1 else 0.0)
-    axis[2] = M[2, best] + (1.0 if best == 2 else 0.0)
-    return axis / math.sqrt(bestn), angle
+    angle = _relative_axis_angle_into(R_a, R_b, np.empty((3, 3)), axis)
+    return axis, angle
 
 
 @_njit_no_runtime
 def _relative_axis_angle_into(R_a, R_b, M, axis):
-    """:func:`relative_axis_angle` into the given arrays (``M`` (3, 3): scratch, ``axis``
-    (3,)), the same arithmetic without allocating; returns the angle."""
+    """Axis and angle of ``R_b @ R_a.T`` (angle in [0, pi]) into the given arrays (``M``
+    (3, 3): scratch, ``axis`` (3,)); returns the angle (:func:`relative_axis_angle` makes
+    the arrays)."""
     _matmul3_bt(R_b, R_a, M)
     tr = M[0, 0] + M[1, 1] + M[2, 2]
     c = min(1.0, max(-1.0, (tr - 1.0) / 2.0))
@@ -383,22 +357,7 @@ def _roll_to_yaw(R_f, Rj, M, R_t, axis_t):
         R_t[0, k] = c * R_f[0, k] + -s * R_f[1, k] + 0.0 * R_f[2, k]
         R_t[1, k] = s * R_f[0, k] + c * R_f[1, k] + 0.0 * R_f[2, k]
         R_t[2, k] = 0.0 * R_f[0, k] + 0.0 * R_f[1, k] + 1.0 * R_f[2, k]
-    _matmul3_bt(R_t, Rj, M)
-    tr = M[0, 0] + M[1, 1] + M[2, 2]
-    angle = math.acos(min(1.0, max(-1.0, (tr - 1.0) / 2.0)))
-    axis_t[0] = M[2, 1] - M[1, 2]
-    axis_t[1] = M[0, 2] - M[2, 0]
-    axis_t[2] = M[1, 0] - M[0, 1]
-    n = math.sqrt(axis_t[0] ** 2 + axis_t[1] ** 2 + axis_t[2] ** 2)
-    if angle < 1e-12:
-        axis_t[0], axis_t[1], axis_t[2] = 1.0, 0.0, 0.0
-        return 0.0
-    if n > 1e-6:
-        axis_t[0] /= n
-        axis_t[1] /= n
-        axis_t[2] /= n
-        return angle
-    return _relative_axis_angle_into(Rj, R_t, M, axis_t)  # near a half turn: rare
+    return _relative_axis_angle_into(Rj, R_t, M, axis_t)
 
 
 @_njit_no_runtime

@@ -201,6 +201,19 @@ def _world(R_obj, k, P_hat, v):
     return w0, w1, w2
 
 
+@njit(cache=True, inline="always")
+def _in_plane(w0, w1, w2, gx0, gx1, gx2, gy0, gy1, gy2):
+    """A world point's pivot-plane coordinates (plane axes ``gx``, ``gy``)."""
+    return w0 * gx0 + w1 * gx1 + w2 * gx2, w0 * gy0 + w1 * gy1 + w2 * gy2
+
+
+@njit(cache=True, inline="always")
+def _crossing(level, z, px, py, i, j):
+    """Where edge ``(i, j)`` crosses height ``level``, in pivot-plane coordinates."""
+    f = min(1.0, max(0.0, (level - z[i]) / (z[j] - z[i])))
+    return px[i] + f * (px[j] - px[i]), py[i] + f * (py[j] - py[i])
+
+
 @njit(cache=True)
 def _contact_boxes(
     R_obj, states, group, plane_x, plane_y, P_hat, edges, adj_ptr, adj_idx, adj_edge, hausdorff, robust, tie
@@ -240,8 +253,7 @@ def _contact_boxes(
             for v in range(nv):
                 w0, w1, w2 = _world(R_obj, k, P_hat, v)
                 z[v] = w2
-                px[v] = w0 * gx0 + w1 * gx1 + w2 * gx2
-                py[v] = w0 * gy0 + w1 * gy1 + w2 * gy2
+                px[v], py[v] = _in_plane(w0, w1, w2, gx0, gx1, gx2, gy0, gy1, gy2)
                 a = min(a, w2)
         else:
             stamp = q + 1
@@ -278,9 +290,7 @@ def _contact_boxes(
                     i = edges[e, 0]
                     j = edges[e, 1]
                     if (z[i] <= level) != (z[j] <= level):
-                        f = min(1.0, max(0.0, (level - z[i]) / (z[j] - z[i])))
-                        cx = px[i] + f * (px[j] - px[i])
-                        cy = py[i] + f * (py[j] - py[i])
+                        cx, cy = _crossing(level, z, px, py, i, j)
                         x_lo = min(x_lo, cx)
                         x_hi = max(x_hi, cx)
                         y_lo = min(y_lo, cy)
@@ -296,8 +306,7 @@ def _contact_boxes(
                 if known_p[v] != stamp:
                     w0, w1, w2 = _world(R_obj, k, P_hat, v)
                     z[v] = w2
-                    px[v] = w0 * gx0 + w1 * gx1 + w2 * gx2
-                    py[v] = w0 * gy0 + w1 * gy1 + w2 * gy2
+                    px[v], py[v] = _in_plane(w0, w1, w2, gx0, gx1, gx2, gy0, gy1, gy2)
                     known_z[v] = stamp
                     known_p[v] = stamp
                 x_lo = min(x_lo, px[v])
@@ -317,15 +326,10 @@ def _contact_boxes(
                     elif with_edges:
                         if known_p[w] != stamp:
                             w0, w1, w2 = _world(R_obj, k, P_hat, w)
-                            px[w] = w0 * gx0 + w1 * gx1 + w2 * gx2
-                            py[w] = w0 * gy0 + w1 * gy1 + w2 * gy2
+                            px[w], py[w] = _in_plane(w0, w1, w2, gx0, gx1, gx2, gy0, gy1, gy2)
                             known_p[w] = stamp
-                        e = adj_edge[p]
-                        i = edges[e, 0]
-                        j = edges[e, 1]
-                        f = min(1.0, max(0.0, (level - z[i]) / (z[j] - z[i])))
-                        cx = px[i] + f * (px[j] - px[i])
-                        cy = py[i] + f * (py[j] - py[i])
+                        e = adj_edge[p]  # the edge's ends in the order of ``edges``
+                        cx, cy = _crossing(level, z, px, py, edges[e, 0], edges[e, 1])
                         x_lo = min(x_lo, cx)
                         x_hi = max(x_hi, cx)
                         y_lo = min(y_lo, cy)
