@@ -111,8 +111,6 @@ class PlanningContext:
         self._neighbours: dict = {}
         self._components: dict = {}
         self._grasp_index: dict | None = None
-        self._min_usable_tilt: np.ndarray | None = None
-        self._end_placements: dict = {}  # (grasp, tilt) -> end_placements at any angle
         self._placement_R: list[np.ndarray] | None = None
         self._limits: dict[float, Limits] = {}
         #: Values derived once per tilt limit by the plan's assembly (its file header).
@@ -138,6 +136,15 @@ class PlanningContext:
         if self.graph.usable.size <= _ALL_USABLE_TILTS_MAX:
             self._all_usable_tilts = np.where(self.graph.usable, self.graph.tilt.astype(float), np.inf)
             self._all_usable_tilts.flags.writeable = False  # shared by the callers
+        # Per (placement, grasp): the least tilt over the usable gripper angles and the first
+        # angle with it (usable_angles, end_placements; most problems start or end in a grasp
+        # planned for the first time). From the float32 tilts that usable_tilt reads: the
+        # cast is exact and keeps the order, so the minimum and its first angle are usable_tilt's.
+        self._least_tilt, self._least_angle = _least_tilts(self.graph)
+        # The same per grasp over the placements that may hold a released object (inf elsewhere).
+        self._rest_tilt = np.ascontiguousarray(
+            np.where(self.placement_ok[:, None], self._least_tilt, np.inf).T
+        )
         # Every model grasp's frame, made now rather than on a problem's first use of it
         # (about 80 us each: the gripper boxes, the kernel's copies).
         for g in range(len(model.grasps)):
@@ -296,16 +303,21 @@ class PlanningContext:
         within the tilt limit ``tilt`` (radians), and the one of least tilt (its first);
         None when there is none. Kept per model grasp, placement and limit (the table is
         shared by the callers, who only read it)."""
-        key = (v, gf.index, float(tilt))
-        hit = self._usable_angles.get(key) if gf.index is not None else None
-        if hit is None:
+        g = gf.index
+        if g is None:
             tilts = self.usable_tilt(gf, v)
             table = tilts <= tilt
-            hit = (table, int(tilts.argmin())) if table.any() else ()
-            if gf.index is not None:
-                if len(self._usable_angles) >= _USABLE_TILTS_KEPT:
-                    self._usable_angles.clear()
-                self._usable_angles[key] = hit
+            return (table, int(tilts.argmin())) if table.any() else None
+        key = (v, g, float(tilt))
+        hit = self._usable_angles.get(key)
+        if hit is None:
+            if self._least_tilt[v, g] <= tilt:  # some angle is usable: table.any()
+                hit = (self.usable_tilt(gf, v) <= tilt, int(self._least_angle[v, g]))
+            else:
+                hit = ()
+            if len(self._usable_angles) >= _USABLE_TILTS_KEPT:
+                self._usable_angles.clear()
+            self._usable_angles[key] = hit
         return hit or None
 
     def usable_tilt(self, gf: GraspFrame, v: int) -> np.ndarray:
@@ -339,39 +351,21 @@ class PlanningContext:
         ok = gf.free & (clear >= self.settings.table_clearance)
         return np.where(ok, tilt, np.inf)
 
-    def end_placements(self, gf: GraspFrame, tilt: float, theta_deg: float | None) -> np.ndarray:
-        """The placements ``(k,)`` int where grasp ``gf`` may rest the object within the
-        tilt limit ``tilt`` (radians): at some gripper angle, or with ``theta_deg`` at that
-        one angle only (whole degrees only; pick-and-place keeps the angle)."""
-        ok = np.asarray(self.placement_ok, dtype=bool)
+    def end_placements(self, gf: GraspFrame, tilt: float, theta_deg: float | None) -> list[int]:
+        """The placements, in increasing order, where grasp ``gf`` may rest the object within
+        the tilt limit ``tilt`` (radians): at some gripper angle, or with ``theta_deg`` at
+        that one angle only (whole degrees only; pick-and-place keeps the angle)."""
         if gf.index is None:
-            rest = [v for v in np.flatnonzero(ok) if _rests(self.usable_tilt(gf, int(v)), tilt, theta_deg)]
-            return np.array(rest, dtype=int)
+            ok = np.flatnonzero(self.placement_ok).tolist()
+            return [v for v in ok if _rests(self.usable_tilt(gf, v), tilt, theta_deg)]
         if theta_deg is None:
-            key = (gf.index, float(tilt))
-            hit = self._end_placements.get(key)
-            if hit is not None:
-                return hit
-            if self._min_usable_tilt is None:
-                # The least tilt over usable angles per (placement, grasp), from the float32
-                # tilts that usable_tilt reads (the cast is exact and keeps the order).
-                graph = self.graph
-                inf32 = np.float32(np.inf)
-                self._min_usable_tilt = np.stack(
-                    [np.where(graph.usable[v], graph.tilt[v], inf32).min(axis=1) for v in range(len(ok))]
-                ).astype(float)
-            hit = np.flatnonzero(ok & (self._min_usable_tilt[:, gf.index] <= tilt))
-            hit.flags.writeable = False  # shared by the callers
-            if len(self._end_placements) >= _USABLE_TILTS_KEPT:
-                self._end_placements.clear()
-            self._end_placements[key] = hit
-            return hit
+            return np.flatnonzero(self._rest_tilt[gf.index] <= tilt).tolist()
         if abs(theta_deg - np.rint(theta_deg)) >= 1e-6:
-            return np.zeros(0, dtype=int)
+            return []
         k = int(np.rint(theta_deg)) % 360
         graph = self.graph
         at_k = np.where(graph.usable[:, gf.index, k], graph.tilt[:, gf.index, k].astype(float), np.inf)
-        return np.flatnonzero(ok & (at_k <= tilt))
+        return np.flatnonzero(self.placement_ok & (at_k <= tilt)).tolist()
 
     def placement_components(self, tilt_limit_deg: float, same_angle: bool) -> np.ndarray:
         """Connected components of the placement graph, ``(v,)`` int labels (cached)."""
@@ -472,6 +466,22 @@ def _adjacency_with_edges(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.nda
     indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     indices = np.ascontiguousarray(both[:, 1], dtype=np.int64)
     return indptr, indices, np.ascontiguousarray(rows, dtype=np.int64)
+
+
+def _least_tilts(graph) -> tuple[np.ndarray, np.ndarray]:
+    """Per (placement, grasp), ``(v, g)``: the least tilt (radians, float) over the usable
+    gripper angles (inf: none) and the first angle with it (int; 0 when none)."""
+    n_v, n_g, n_a = graph.usable.shape
+    least = np.full((n_v, n_g), np.inf)
+    first = np.zeros((n_v, n_g), dtype=np.int64)
+    if n_a == 0 or n_g == 0:
+        return least, first
+    inf32 = np.float32(np.inf)
+    for v in range(n_v):  # one placement at a time: (g, a) float32 at most
+        t = np.where(graph.usable[v], graph.tilt[v], inf32)
+        least[v] = t.min(axis=1)
+        first[v] = t.argmin(axis=1)
+    return least, first
 
 
 def _rests(tilt_per_angle: np.ndarray, tilt: float, theta_deg: float | None) -> bool:

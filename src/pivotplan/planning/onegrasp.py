@@ -104,12 +104,19 @@ class GraspFrame:
 
     def rotation_at(self, theta: float) -> np.ndarray:
         """``rotation([theta])[0]`` (radians) for one angle: ``(3, 3)``, the same arithmetic."""
-        z = math.cos(theta) * self.reference + math.sin(theta) * self.side
-        R = np.empty((3, 3))
-        R[:, 0] = self.x_obj
-        R[:, 1] = cross3(z, self.x_obj)
-        R[:, 2] = z
-        return R
+        (x0, x1, x2), (r0, r1, r2), (s0, s1, s2) = self._frame_floats
+        c, s = math.cos(theta), math.sin(theta)
+        z0, z1, z2 = c * r0 + s * s0, c * r1 + s * s1, c * r2 + s * s2
+        # columns x, y = z cross x (cross3's arithmetic), z
+        return np.array(
+            [[x0, z1 * x2 - z2 * x1, z0], [x1, z2 * x0 - z0 * x2, z1], [x2, z0 * x1 - z1 * x0, z2]]
+        )
+
+    @functools.cached_property
+    def _frame_floats(self) -> tuple:
+        """``x_obj``, ``reference`` and ``side`` as Python floats (rotation_at's arithmetic)."""
+        vectors = (self.x_obj, self.reference, self.side)
+        return tuple(tuple(np.asarray(v, dtype=float).tolist()) for v in vectors)
 
     def rotation_deg(self, k: int) -> np.ndarray:
         """``rotation_at(k degrees)`` for a whole degree ``k`` in 0..359, ``(3, 3)``, made

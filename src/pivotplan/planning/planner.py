@@ -176,11 +176,11 @@ def _regrasp_graph(ctx: PlanningContext, search: RegraspSearch, tilt_deg: float)
 
     adjacency = dict(ctx.placement_edges(tilt_deg, same_angle))
     nbr: list[list[int]] = [*ctx.placement_neighbours(tilt_deg, same_angle), [], []]  # shared: copied to grow
-    for v in ctx.end_placements(search.initial.grasp, lim.tilt, theta_i if same_angle else None).tolist():
+    for v in ctx.end_placements(search.initial.grasp, lim.tilt, theta_i if same_angle else None):
         adjacency[(v, INIT)] = [search.initial.grasp]
         nbr[v] = [*nbr[v], INIT]
         nbr[INIT].append(v)
-    for v in ctx.end_placements(search.final.grasp, lim.tilt, theta_f if same_angle else None).tolist():
+    for v in ctx.end_placements(search.final.grasp, lim.tilt, theta_f if same_angle else None):
         adjacency[(v, FINAL)] = [search.final.grasp]
         nbr[v] = [*nbr[v], FINAL]
         nbr[FINAL].append(v)

@@ -177,15 +177,21 @@ def _state(data, where: str, *, axis_tol_deg: float = 1.0) -> GraspState:
     if np.linalg.norm(p2 - p1) < 1e-9:
         raise ProblemError(f"{where}.grasp: p1 and p2 coincide; a grasp needs two distinct contacts")
     # The gripper sits on the grasp: its x axis is the grasp axis mapped to the world.
-    axis_world = matrix_from_quaternion(q_obj) @ unit(p2 - p1)
-    x_grp = matrix_from_quaternion(q_grp)[:, 0]
+    R_obj, R_grp = matrix_from_quaternion(q_obj), matrix_from_quaternion(q_grp)
+    axis_world = R_obj @ unit(p2 - p1)
+    x_grp = R_grp[:, 0]
     angle = math.degrees(math.acos(float(np.clip(axis_world @ x_grp, -1, 1))))
     if angle > axis_tol_deg:
         raise ProblemError(
             f"{where}: the gripper's x axis is {angle:.1f} degrees off the grasp axis p1->p2 "
             "(object_quat_wxyz applied to p2 - p1); the gripper frame must sit on the grasp"
         )
-    return GraspState(q_obj, p1, p2, q_grp)
+    state = GraspState(q_obj, p1, p2, q_grp)
+    # The rotations just made are the state's own (its cached properties' arithmetic):
+    # kept, so that planning does not make them again.
+    state.__dict__["R_obj2world"] = _read_only(R_obj)
+    state.__dict__["R_grp2world"] = _read_only(R_grp)
+    return state
 
 
 def problem_from_dict(data, *, default_id: str = "problem") -> Problem:
