@@ -35,6 +35,11 @@ _njit_no_runtime = njit(cache=True, **_NO_RUNTIME)  # type: ignore[call-overload
 #: cos and sin of the grid rows' angles, -180 .. 179 degrees (a screen; see grid_rows).
 _ROW_COS = np.cos(np.radians(np.arange(360) - 180.0))
 _ROW_SIN = np.sin(np.radians(np.arange(360) - 180.0))
+# cos and sin of the columns' object turns ``j * pi / 180`` (j = 0 .. 720), by the C
+# library's cos and sin, as the compiled code calls them: _fill_columns reads them instead
+# of calling sincos per column (the same numbers: a turn of -j is the exact negative).
+_COL_COS = np.array([math.cos(j * math.pi / 180.0) for j in range(721)])
+_COL_SIN = np.array([math.sin(j * math.pi / 180.0) for j in range(721)])
 
 
 @njit(cache=True, inline="always")
@@ -455,9 +460,13 @@ def _fill_columns(
     for j in range(j_lo, j_hi):
         # R_col[j] = Rot(n_axis, d j degrees) @ R_s: _rotate_axis_angle's and _matmul3's
         # arithmetic, term for term.
-        angle = d * j * math.pi / 180.0
-        c = math.cos(angle)
-        sn = math.sin(angle)
+        if j < _COL_COS.shape[0]:
+            c = _COL_COS[j]
+            sn = d * _COL_SIN[j]
+        else:
+            angle = d * j * math.pi / 180.0
+            c = math.cos(angle)
+            sn = math.sin(angle)
         t = 1.0 - c
         a00, a01, a02 = c + x * x * t, x * y * t - z * sn, x * z * t + y * sn
         a10, a11, a12 = y * x * t + z * sn, c + y * y * t, y * z * t - x * sn
