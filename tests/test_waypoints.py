@@ -37,3 +37,37 @@ def test_table_json_is_the_json_of_its_waypoints():
         want = [json.dumps(w.to_dict()) for w in t]
         assert t.json_lines() == want
         assert t.to_dicts() == [w.to_dict() for w in t]
+
+
+def test_a_planner_table_makes_its_names_and_quaternions_when_read():
+    # from_rotations keeps codes, grasp runs and rotation matrices; what it gives when
+    # read is what the eager table of the same names and quaternions gives.
+    from pivotplan.geometry.rotations import matrix_from_quaternion, quaternion_from_matrix
+    from pivotplan.plans.modes import MODES
+
+    rng = np.random.default_rng(3)
+    runs = [("4", 3), (None, 2), ("7r", 4)]
+    n = 9
+    codes = np.array([0, 1, 0, 3, 3, 2, 2, 1, 0], dtype=np.uint8)
+    q = rng.normal(size=(2 * n, 4))
+    R = matrix_from_quaternion(q / np.linalg.norm(q, axis=1, keepdims=True))
+    pos = rng.normal(size=(2, n, 3))
+    calls = []
+
+    def quaternions(Rs):
+        calls.append(len(Rs))
+        return quaternion_from_matrix(Rs)
+
+    names = np.array(MODES, dtype=object)
+    t = WaypointTable.from_rotations(codes, names, runs, pos[0], R, pos[1], quaternions)
+    assert len(t) == n and calls == []  # nothing made yet
+    assert t.modes == tuple(MODES[c] for c in codes)
+    assert t.grasps == ("4",) * 3 + (None,) * 2 + ("7r",) * 4
+    qs = quaternion_from_matrix(R)
+    np.testing.assert_array_equal(t.object_quat_wxyz, qs[:n])
+    np.testing.assert_array_equal(t.gripper_quat_wxyz, qs[n:])
+    assert calls == [2 * n]  # made once, for both
+    eager = WaypointTable(t.modes, t.grasps, pos[0], qs[:n], pos[1], qs[n:])
+    assert t.json_lines() == eager.json_lines()
+    with pytest.raises(ValueError, match="8 grasps"):
+        WaypointTable.from_rotations(codes, names, runs[:2] + [("7r", 3)], pos[0], R, pos[1], quaternions)

@@ -588,8 +588,8 @@ def quaternions_from_matrices(R):
 
 @njit(cache=True)
 def plan_arrays(R_all, grp_pos, held_lo, held_hi, lifts, retreat):
-    """A plan's quaternions and held motion in one call (``assemble.build_plan``), and
-    the free waypoints' gripper positions.
+    """A plan's held motion (``assemble.build_plan``), and the free waypoints' gripper
+    positions.
 
     Parameters
     ----------
@@ -610,12 +610,9 @@ def plan_arrays(R_all, grp_pos, held_lo, held_hi, lifts, retreat):
 
     Returns
     -------
-    q : (2n, 4) float
-        :func:`quaternions_from_matrices` of ``R_all``.
     rotation, translation : float
         :func:`held_motion` summed over the segments in order (degrees, metres).
     """
-    q = quaternions_from_matrices(R_all)
     n = grp_pos.shape[0]
     for s in range(1, held_lo.shape[0]):
         for f in range(held_lo[s] - 2, held_lo[s]):
@@ -628,4 +625,4 @@ def plan_arrays(R_all, grp_pos, held_lo, held_hi, lifts, retreat):
         r, t = held_motion(R_all[n + lo : n + hi], grp_pos[lo:hi], lifts[s])
         rot += r
         trans += t
-    return q, rot, trans
+    return rot, trans

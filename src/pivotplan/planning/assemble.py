@@ -8,7 +8,7 @@ import numpy as np
 
 from ..plans.modes import MODES
 from ..plans.planfile import Plan, PlanStatus, WaypointTable
-from ._positions import plan_arrays  # compiled
+from ._positions import plan_arrays, quaternions_from_matrices  # compiled
 
 __all__ = ["build_plan"]
 
@@ -19,7 +19,7 @@ _FREE_PAIR = np.full(2, MODES.index("free"), dtype=np.uint8)  # the two free way
 def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments, t0) -> Plan:
     grasps = {}
     codes: list[np.ndarray] = []  # the modes' codes (MODES), by piece
-    names: list[str | None] = []
+    runs: list[tuple[str | None, int]] = []  # the waypoints' grasps, as (name, count) runs
     # Pieces of (n, 3, 3) and (n, 3); each segment's held waypoints lo .. hi - 1.
     R_obj: list[np.ndarray] = []
     obj_pos: list[np.ndarray] = []
@@ -40,7 +40,7 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
             R_grp += (prev.R_grp[-1:], seg.R_grp[:1])
             grp_pos += (prev.grp_pos[-1:], seg.grp_pos[:1])
             codes.append(_FREE_PAIR)
-            names += (None, None)
+            runs.append((None, 2))
             n += 2
         held_lo.append(n)
         R_obj.append(seg.R_obj)
@@ -49,24 +49,32 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
         grp_pos.append(seg.grp_pos)
         m = len(seg.mode_codes)
         codes.append(seg.mode_codes)
-        names += [seg.gf.key] * m
+        runs.append((seg.gf.key, m))
         n += m
         held_hi.append(n)
     waypoints: WaypointTable | tuple = ()
     rotation = translation = 0.0
     if segments:
         gripper_pos = np.concatenate(grp_pos)
-        q, rotation, translation = plan_arrays(
-            np.concatenate(R_obj + R_grp),  # object, then gripper
+        rotations = np.concatenate(R_obj + R_grp)  # object, then gripper
+        rotation, translation = plan_arrays(
+            rotations,
             gripper_pos,
             np.array(held_lo, dtype=np.int64),
             np.array(held_hi, dtype=np.int64),
             np.array([bool(sg.lifts) for sg in segments]),
             float(model.gripper.finger_length),
         )
-        if status is PlanStatus.SOLVED:
-            modes = tuple(_MODE_NAMES[np.concatenate(codes)].tolist())
-            waypoints = WaypointTable(modes, tuple(names), np.concatenate(obj_pos), q[:n], gripper_pos, q[n:])
+        if status is PlanStatus.SOLVED:  # names and quaternions made when first read
+            waypoints = WaypointTable.from_rotations(
+                np.concatenate(codes),
+                _MODE_NAMES,
+                runs,
+                np.concatenate(obj_pos),
+                rotations,
+                gripper_pos,
+                quaternions_from_matrices,
+            )
     stats = {
         "planning_ms": round((time.perf_counter() - t0) * 1000.0, 3),
         "grasp_changes": max(0, len(segments) - 1),

@@ -8,8 +8,9 @@ one reads.
 
 from __future__ import annotations
 
+import itertools
 import json
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import overload
 
@@ -40,40 +41,125 @@ class Waypoint:
         }
 
 
-@dataclass(frozen=True, eq=False)
 class WaypointTable(Sequence):
     """``n`` waypoints as arrays; indexing gives :class:`Waypoint` (a slice: a tuple of them).
 
-    Attributes
-    ----------
+    Read-only attributes
+    --------------------
     modes : tuple of str, (n,)
     grasps : tuple of (str or None), (n,)
     object_pos, gripper_pos : (n, 3) float
         World frame, metres.
     object_quat_wxyz, gripper_quat_wxyz : (n, 4) float
         Unit quaternions, ``w >= 0``.
+
+    A planner's table (:meth:`from_rotations`) makes its mode and grasp names and its
+    quaternions the first time one of them is read: a plan that is only checked for
+    its status, or planned again, does not pay for them.
     """
 
-    modes: tuple
-    grasps: tuple
-    object_pos: np.ndarray
-    object_quat_wxyz: np.ndarray
-    gripper_pos: np.ndarray
-    gripper_quat_wxyz: np.ndarray
-
-    def __post_init__(self) -> None:
-        n = len(self.modes)
-        shapes = [
-            a.shape
-            for a in (self.object_pos, self.object_quat_wxyz, self.gripper_pos, self.gripper_quat_wxyz)
-        ]
-        if len(self.grasps) != n or shapes != [(n, 3), (n, 4), (n, 3), (n, 4)]:
+    def __init__(
+        self,
+        modes,
+        grasps,
+        object_pos: np.ndarray,
+        object_quat_wxyz: np.ndarray,
+        gripper_pos: np.ndarray,
+        gripper_quat_wxyz: np.ndarray,
+    ) -> None:
+        n = len(modes)
+        shapes = [a.shape for a in (object_pos, object_quat_wxyz, gripper_pos, gripper_quat_wxyz)]
+        if len(grasps) != n or shapes != [(n, 3), (n, 4), (n, 3), (n, 4)]:
             raise ValueError(
-                f"waypoint table of {n} modes has {len(self.grasps)} grasps and arrays of shapes {shapes}"
+                f"waypoint table of {n} modes has {len(grasps)} grasps and arrays of shapes {shapes}"
             )
+        self._n = n
+        self._modes: tuple | None = tuple(modes)
+        self._grasps: tuple | None = tuple(grasps)
+        self._object_pos, self._gripper_pos = object_pos, gripper_pos
+        self._quats: tuple | None = (object_quat_wxyz, gripper_quat_wxyz)
+        self._lazy: tuple | None = None
+
+    @classmethod
+    def from_rotations(
+        cls,
+        mode_codes: np.ndarray,
+        mode_names: np.ndarray,
+        grasp_runs: list,
+        object_pos: np.ndarray,
+        rotations: np.ndarray,
+        gripper_pos: np.ndarray,
+        quaternions: Callable[[np.ndarray], np.ndarray],
+    ) -> WaypointTable:
+        """A planner's table, its names and quaternions made when first read.
+
+        Parameters
+        ----------
+        mode_codes : (n,) int
+            Each waypoint's mode as an index into ``mode_names`` (object array of str).
+        grasp_runs : list of (str or None, int)
+            The waypoints' grasps as runs: a name and how many waypoints in a row hold it.
+        object_pos, gripper_pos : (n, 3) float
+        rotations : (2n, 3, 3) float
+            The object-to-world rotations, then the gripper-to-world ones.
+        quaternions : callable
+            ``(m, 3, 3) -> (m, 4)`` unit ``[w, x, y, z]`` quaternions, ``w >= 0``.
+        """
+        n = len(mode_codes)
+        counted = sum(m for _, m in grasp_runs)
+        shapes = [object_pos.shape, rotations.shape, gripper_pos.shape]
+        if counted != n or shapes != [(n, 3), (2 * n, 3, 3), (n, 3)]:
+            raise ValueError(
+                f"waypoint table of {n} modes has {counted} grasps and arrays of shapes {shapes}"
+            )
+        t = cls.__new__(cls)
+        t._n = n
+        t._modes = t._grasps = t._quats = None
+        t._object_pos, t._gripper_pos = object_pos, gripper_pos
+        t._lazy = (mode_codes, mode_names, grasp_runs, rotations, quaternions)
+        return t
+
+    @property
+    def modes(self) -> tuple:
+        if self._modes is None:
+            assert self._lazy is not None  # a table of the planner's
+            codes, names = self._lazy[0], self._lazy[1]
+            self._modes = tuple(names[codes].tolist())
+        return self._modes
+
+    @property
+    def grasps(self) -> tuple:
+        if self._grasps is None:
+            assert self._lazy is not None
+            runs = self._lazy[2]
+            self._grasps = tuple(itertools.chain.from_iterable(itertools.repeat(g, m) for g, m in runs))
+        return self._grasps
+
+    @property
+    def object_pos(self) -> np.ndarray:
+        return self._object_pos
+
+    @property
+    def gripper_pos(self) -> np.ndarray:
+        return self._gripper_pos
+
+    @property
+    def object_quat_wxyz(self) -> np.ndarray:
+        return self._quaternions()[0]
+
+    @property
+    def gripper_quat_wxyz(self) -> np.ndarray:
+        return self._quaternions()[1]
+
+    def _quaternions(self) -> tuple:
+        if self._quats is None:
+            assert self._lazy is not None
+            q = self._lazy[4](self._lazy[3])
+            self._quats = (q[: self._n], q[self._n :])
+        return self._quats
 
     def __len__(self) -> int:
-        return len(self.modes)
+        return self._n
 
     @overload
     def __getitem__(self, k: int) -> Waypoint: ...
