@@ -70,4 +70,4 @@ def test_a_planner_table_makes_its_names_and_quaternions_when_read():
     eager = WaypointTable(t.modes, t.grasps, pos[0], qs[:n], pos[1], qs[n:])
     assert t.json_lines() == eager.json_lines()
     with pytest.raises(ValueError, match="8 grasps"):
-        WaypointTable.from_rotations(codes, names, runs[:2] + [("7r", 3)], pos[0], R, pos[1], quaternions)
+        WaypointTable.from_rotations(codes, names, [*runs[:2], ("7r", 3)], pos[0], R, pos[1], quaternions)
