@@ -1551,8 +1551,10 @@ def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, g
             break
         R_col = np.empty((J1, 3, 3))
         stable = np.zeros(J1, dtype=np.bool_)
-        feasible = np.zeros((J1, nr), dtype=np.bool_)
-        goal_cells = np.zeros((J1, nr) if goal_set else (0, 0), dtype=np.bool_)
+        # Written whole, column by column, as the search reaches them (_fill_columns); the
+        # columns it does not reach are never read: not cleared.
+        feasible = np.empty((J1, nr), dtype=np.bool_)
+        goal_cells = np.empty((J1, nr) if goal_set else (0, 0), dtype=np.bool_)
         cells = (feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup)
         cells = cells + columns
         here = (d, delta, exact_goal, theta0, step, best_cost, row0, base, row_lo)
