@@ -972,7 +972,6 @@ def grid_search(cells, geom, lim, start):
             any_source = True
     if not any_source:
         return _INF, -1, -1, 0.0, pre, post, 0, 0, R_f.copy(), -1
-    t = np.empty(nr)
     F = np.empty((3, 3))
     R_goal = R_f.copy()
     tried = np.zeros(nr, dtype=np.bool_)
@@ -1014,11 +1013,72 @@ def grid_search(cells, geom, lim, start):
             goal_cells, goal_psi, goal_set, grasp_margin, gravity_ok, hausdorff, heights, hull, i, j_goal,
             k0, known, last, lever_margin, low_off, max_force, max_swing, max_turn, n_axis, n_pending,
             n_t, nr, pending, phi0, plane_x, plane_y, post, pre, pre_basic, pre_h, pre_tneed, r_goal,
-            reached, ref, rho, robust, row0, row_lo, rows_t, settle_at, side, sstate, stable, step, t,
+            reached, ref, rho, robust, row0, row_lo, rows_t, settle_at, side, sstate, stable, step,
             theta0, tie, tneed, tried, x_obj, xs, ys, z_max, z_min, zs,
         ),
     )  # fmt: skip
     return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal, last
+
+
+@_njit_no_runtime
+def _column_costs(j, d, nr, into, relax, c, pre, post, feasible):
+    """One column of the grid's dynamic programme: the costs ``c`` (nr,) of column ``j - 1``
+    carried into column ``j`` (``into``: 0 the first column, as is; 1 both columns pivot
+    columns, the gripper may turn a degree on the way; 2 a roll, the gripper turns with the
+    object, row ``i - d`` to row ``i``) and masked by its usable cells, written to
+    ``pre[j]``; then, in a pivot column (``relax``), relaxed in place along runs of usable
+    rows (one degree per row, both ways); written to ``post[j]``. Returns the least cost.
+
+    The carry and the upward relaxation are one pass up the rows (the old cost of the row
+    below kept aside, as it is overwritten), the downward relaxation a pass down."""
+    if into == 1:  # a pivot column after a pivot column (relax: it is a pivot column)
+        prev = _INF  # the old c[i - 1]
+        below = _INF  # the new c[i - 1]
+        for i in range(nr):
+            old = c[i]
+            v = old
+            if i > 0 and prev + 1.0 < v:
+                v = prev + 1.0
+            if i < nr - 1 and c[i + 1] + 1.0 < v:
+                v = c[i + 1] + 1.0
+            v = v if feasible[j, i] else _INF
+            prev = old
+            pre[j, i] = v
+            if i > 0 and feasible[j, i] and feasible[j, i - 1] and below + 1.0 < v:
+                v = below + 1.0
+            c[i] = v
+            below = v
+    else:
+        if into == 2:  # a roll: row i - d to row i, one degree
+            if d > 0:
+                for i in range(nr - 1, 0, -1):
+                    c[i] = c[i - 1] + 1.0 if feasible[j, i] else _INF
+                c[0] = _INF
+            else:
+                for i in range(nr - 1):
+                    c[i] = c[i + 1] + 1.0 if feasible[j, i] else _INF
+                c[nr - 1] = _INF
+        for i in range(nr):
+            pre[j, i] = c[i]
+        if not relax:
+            cmin = _INF
+            for i in range(nr):
+                post[j, i] = c[i]
+                if c[i] < cmin:
+                    cmin = c[i]
+            return cmin
+        for i in range(1, nr):
+            if feasible[j, i] and feasible[j, i - 1] and c[i - 1] + 1.0 < c[i]:
+                c[i] = c[i - 1] + 1.0
+    cmin = c[nr - 1]
+    post[j, nr - 1] = cmin
+    for i in range(nr - 2, -1, -1):
+        if feasible[j, i] and feasible[j, i + 1] and c[i + 1] + 1.0 < c[i]:
+            c[i] = c[i + 1] + 1.0
+        post[j, i] = c[i]
+        if c[i] < cmin:
+            cmin = c[i]
+    return cmin
 
 
 @_njit_no_runtime
@@ -1036,7 +1096,7 @@ def _sweep_columns(state):
         goal_psi, goal_set, grasp_margin, gravity_ok, hausdorff, heights, hull, i, j_goal, k0, known,
         last, lever_margin, low_off, max_force, max_swing, max_turn, n_axis, n_pending, n_t, nr, pending,
         phi0, plane_x, plane_y, post, pre, pre_basic, pre_h, pre_tneed, r_goal, reached, ref, rho, robust,
-        row0, row_lo, rows_t, settle_at, side, sstate, stable, step, t, theta0, tie, tneed, tried, x_obj,
+        row0, row_lo, rows_t, settle_at, side, sstate, stable, step, theta0, tie, tneed, tried, x_obj,
         xs, ys, z_max, z_min, zs,
     ) = state  # fmt: skip
     for j in range(J1):
@@ -1097,48 +1157,8 @@ def _sweep_columns(state):
             if not val and e < J1:
                 sstate[e] = 2
         stable[j] = sstate[j] == 1
-        if j > 0:
-            if stable[j - 1] and stable[j]:
-                for i in range(nr):
-                    v = c[i]
-                    if i > 0 and c[i - 1] + 1.0 < v:
-                        v = c[i - 1] + 1.0
-                    if i < nr - 1 and c[i + 1] + 1.0 < v:
-                        v = c[i + 1] + 1.0
-                    v = v if feasible[j, i] else _INF
-                    t[i] = v
-                    pre[j, i] = v
-            else:
-                for i in range(nr):
-                    k = i - d
-                    v = c[k] + 1.0 if (0 <= k < nr and feasible[j, i]) else _INF
-                    t[i] = v
-                    pre[j, i] = v
-            for i in range(nr):  # a copy, not a swap: no array is reassigned in the loop
-                c[i] = t[i]
-        else:
-            for i in range(nr):
-                pre[j, i] = c[i]
-        if stable[j]:
-            # Turning the gripper within a pivot column: c relaxed in place along runs of
-            # feasible rows (one degree per row, both ways), and written to post too.
-            for i in range(1, nr):
-                if feasible[j, i] and feasible[j, i - 1] and c[i - 1] + 1.0 < c[i]:
-                    c[i] = c[i - 1] + 1.0
-            cmin = c[nr - 1]
-            post[j, nr - 1] = cmin
-            for i in range(nr - 2, -1, -1):
-                if feasible[j, i] and feasible[j, i + 1] and c[i + 1] + 1.0 < c[i]:
-                    c[i] = c[i + 1] + 1.0
-                post[j, i] = c[i]
-                if c[i] < cmin:
-                    cmin = c[i]
-        else:
-            cmin = _INF
-            for i in range(nr):
-                post[j, i] = c[i]
-                if c[i] < cmin:
-                    cmin = c[i]
+        into = 0 if j == 0 else (1 if stable[j - 1] and stable[j] else 2)
+        cmin = _column_costs(j, d, nr, into, stable[j], c, pre, post, feasible)
         if cmin < _INF:
             last = j
         if cmin >= best or (best < _INF and cmin + _roll_floor(j, d, J1, k0, rho, phi0) >= best):
