@@ -27,7 +27,7 @@ class GridCells(NamedTuple):
     R_col: np.ndarray  # (J+1, 3, 3) object rotation per column
     sources: np.ndarray  # (n,) bool
     band: np.ndarray  # (n,) bool: rows within the tilt band
-    low_off: np.ndarray  # (n,) float: lowest gripper-box corner below the gripper origin, metres
+    low_off: np.ndarray  # (n,) float: lowest box corner below the gripper origin, metres; -inf off the band
     free_table: np.ndarray  # (360,) bool: collision-free relative angles (floor + fraction)
     goal_lookup: np.ndarray  # (360,) bool: usable release angles at the goal placement
     # The columns' object-only part made beforehand (_gridsearch.start_columns), or (0,).
