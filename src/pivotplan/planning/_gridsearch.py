@@ -606,13 +606,13 @@ def _fill_columns(
                     t_need = math.asin((dz_plane + hh) / rr) - math.atan2(hh, lever)
         basic[j] = st
         tneed[j] = t_need if st else _INF
-    _feasible_rows(j_lo, j_hi, heights, d, low_off, free_table, goal_lookup, base, row_lo,
+    _feasible_rows(j_lo, j_hi, heights, d, band, low_off, free_table, goal_lookup, base, row_lo,
                    clearance, z_min, z_max, hausdorff, feasible, goal_cells)  # fmt: skip
 
 
 @_njit_no_runtime
 def _feasible_rows(
-    j_lo, j_hi, heights, d, low_off, free_table, goal_lookup, base, row_lo, clearance, z_min, z_max,
+    j_lo, j_hi, heights, d, band, low_off, free_table, goal_lookup, base, row_lo, clearance, z_min, z_max,
     hausdorff, feasible, goal_cells,
 ):  # fmt: skip
     """Columns ``j_lo .. j_hi - 1``'s usable cells (and goal cells) from their gripper
@@ -635,12 +635,12 @@ def _feasible_rows(
         k = (base + (row_lo - 180) - d * j) % 360
         if goal_set:
             for i in range(nr):
-                ok = (h + low_off[i] >= thr) & free_table[k + i]  # low_off: -inf outside the band
+                ok = band[i] & (h + low_off[i] >= thr) & free_table[k + i]
                 feasible[j, i] = ok
                 goal_cells[j, i] = ok & goal_lookup[k + i]
         else:
             for i in range(nr):
-                feasible[j, i] = (h + low_off[i] >= thr) & free_table[k + i]
+                feasible[j, i] = band[i] & (h + low_off[i] >= thr) & free_table[k + i]
 
 
 @njit(cache=True, inline="always")
@@ -1315,8 +1315,7 @@ def grid_rows(n_axis, G_s, corners, tilt):
     band : (r,) bool
         Rows ``lo .. hi`` inside the band.
     low_off : (r,) float
-        Lowest gripper-box corner below the gripper origin per row, metres; -inf for the
-        rows outside the band.
+        Lowest gripper-box corner below the gripper origin per row, metres.
     """
     R = np.empty((3, 3))
     inside = np.zeros(360, dtype=np.bool_)
@@ -1367,9 +1366,7 @@ def grid_rows(n_axis, G_s, corners, tilt):
             z = g[0] * corners[q, 0] + g[1] * corners[q, 1] + g[2] * corners[q, 2]
             if z < low:
                 low = z
-        # -inf outside the band: no gripper height makes such a row usable (_feasible_rows
-        # then needs no test of the band).
-        low_off[i] = low if inside[lo + i] else -_INF
+        low_off[i] = low
     return lo, inside[lo : hi + 1].copy(), low_off
 
 
