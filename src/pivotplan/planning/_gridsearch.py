@@ -986,11 +986,11 @@ def grid_search(cells, geom, lim, start):
     # Once a path is known, the goal cells that might beat it are set aside, not checked
     # at once (a sweep improves its best path a little at almost every column: more
     # object turn, less roll), and settled cheapest first (:func:`_settle`) at columns
-    # further apart (1, 2, 4, then every 8 after the first path) and at the end: a few
+    # further apart (1, 2, 4, 8, then every 16 after the first path) and at the end: a few
     # roll checks instead of tens, and a bound still tight enough to stop the sweep.
-    # Between two settles at most 8 columns set cells aside (one each for a single goal):
-    # room for 9. (Were it full, settling then gives the same path: see _settle_full.)
-    pending = np.empty((9 * (nr if goal_set else 1) + 16, 4))
+    # Between two settles at most 16 columns set cells aside (one each for a single goal):
+    # room for 17. (Were it full, settling then gives the same path: see _settle_full.)
+    pending = np.empty((17 * (nr if goal_set else 1) + 16, 4))
     done_t = np.empty(pending.shape[0], dtype=np.bool_)  # _settle's scratch
     n_pending = 0
     settle_at = J1
@@ -1111,7 +1111,7 @@ def _sweep_columns(state):
             if jj >= 0:
                 best, j_goal, r_goal, goal_psi = b, jj, rr, psi
             n_pending = 0
-            gap = min(2 * gap, 8)
+            gap = min(2 * gap, 16)
             settle_at = j + gap
         # stable[j] (the grid's pivot columns): the height error turns the object by at
         # most max_swing here, every column it may turn into is stable (basic), and
