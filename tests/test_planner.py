@@ -50,6 +50,32 @@ def _assert_valid(model, p):
     assert report.ok, report.violations[:5]
 
 
+def test_usable_angles_and_end_placements_are_those_of_the_tilt_tables(box_model):
+    # The context keeps each (placement, grasp)'s least usable tilt and its first angle;
+    # what usable_angles and end_placements give from them is what a scan of the
+    # per-angle tilts gives, at tilt limits between, on and off the tables' values.
+    ctx = PlanningContext(box_model)
+    V, G = box_model.graph.usable.shape[:2]
+    values = np.unique(ctx._least_tilt[np.isfinite(ctx._least_tilt)])
+    limits = [0.0, *values[:: max(1, len(values) // 5)].tolist(), np.radians(45.0), np.radians(90.0)]
+    for tilt in limits:
+        for g in range(G):
+            gf = ctx.grasp_frame(g)
+            rests = []
+            for v in range(V):
+                tilts = ctx.usable_tilt(gf, v)
+                got = ctx.usable_angles(gf, v, tilt)
+                if not (tilts <= tilt).any():
+                    assert got is None
+                else:
+                    assert got is not None
+                    np.testing.assert_array_equal(got[0], tilts <= tilt)
+                    assert got[1] == int(np.argmin(tilts))
+                if ctx.placement_ok[v] and tilts.min() <= tilt:
+                    rests.append(v)
+            assert ctx.end_placements(gf, tilt, None) == rests
+
+
 def test_nothing_to_do(box_model):
     R = np.eye(3)
     g, k = _first_feasible(box_model, R)

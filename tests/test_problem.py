@@ -123,3 +123,27 @@ def test_problem_files_refuse_a_far_off_quaternion_and_keep_the_rest(tmp_path):
     good, refused = load_problems(path)
     assert abs(np.linalg.norm(good.to_dict()["initial"]["object_quat_wxyz"]) - 1) < 1e-12
     assert isinstance(refused, ProblemError) and "problem b: final.gripper_quat_wxyz" in str(refused)
+
+
+def test_a_read_problem_keeps_the_rotations_its_quaternions_give():
+    # The reader makes the rotations to validate the grasp and keeps them: they are the
+    # ones the properties would make (bit for bit), read-only as theirs are.
+    from pivotplan.geometry.rotations import matrix_from_quaternion, quaternion_from_matrix
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        R = matrix_from_quaternion(q)
+        p1, p2 = rng.normal(size=3), rng.normal(size=3)
+        x = R @ ((p2 - p1) / np.linalg.norm(p2 - p1))
+        z = np.cross(x, rng.normal(size=3))
+        z /= np.linalg.norm(z)
+        G = np.column_stack([x, np.cross(z, x), z])
+        end = {"object_quat_wxyz": q.tolist(), "grasp": {"p1": p1.tolist(), "p2": p2.tolist()},
+               "gripper_quat_wxyz": quaternion_from_matrix(G).tolist()}  # fmt: skip
+        st = problem_from_dict({"initial": end, "final": end}).initial
+        assert "R_obj2world" in st.__dict__ and "R_grp2world" in st.__dict__
+        np.testing.assert_array_equal(st.R_obj2world, matrix_from_quaternion(st.object_quat_wxyz))
+        np.testing.assert_array_equal(st.R_grp2world, matrix_from_quaternion(st.gripper_quat_wxyz))
+        assert not st.R_obj2world.flags.writeable and not st.R_grp2world.flags.writeable

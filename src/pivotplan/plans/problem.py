@@ -81,6 +81,14 @@ class GraspState:
         """Gripper-to-world rotation ``(3, 3)``, made once (read-only)."""
         return _read_only(matrix_from_quaternion(self.gripper_quat_wxyz))
 
+    def _keeping(self, R_obj: np.ndarray, R_grp: np.ndarray) -> GraspState:
+        """This state, with ``R_obj2world`` and ``R_grp2world`` already made (``(3, 3)``
+        each, by ``matrix_from_quaternion`` of its quaternions, as the properties make
+        them): the reader validates with them, and planning then need not make them again."""
+        self.__dict__["R_obj2world"] = _read_only(R_obj)  # the cached properties' slots
+        self.__dict__["R_grp2world"] = _read_only(R_grp)
+        return self
+
     def to_dict(self) -> dict:
         return {
             "object_quat_wxyz": [float(v) for v in self.object_quat_wxyz],
@@ -186,12 +194,7 @@ def _state(data, where: str, *, axis_tol_deg: float = 1.0) -> GraspState:
             f"{where}: the gripper's x axis is {angle:.1f} degrees off the grasp axis p1->p2 "
             "(object_quat_wxyz applied to p2 - p1); the gripper frame must sit on the grasp"
         )
-    state = GraspState(q_obj, p1, p2, q_grp)
-    # The rotations just made are the state's own (its cached properties' arithmetic):
-    # kept, so that planning does not make them again.
-    state.__dict__["R_obj2world"] = _read_only(R_obj)
-    state.__dict__["R_grp2world"] = _read_only(R_grp)
-    return state
+    return GraspState(q_obj, p1, p2, q_grp)._keeping(R_obj, R_grp)
 
 
 def problem_from_dict(data, *, default_id: str = "problem") -> Problem:
