@@ -398,3 +398,27 @@ def test_the_air_paths_spin_is_the_per_step_rodrigues_turn():
             assert np.allclose(out[k], want, atol=1e-12)
         assert np.allclose(out[0], G_s, atol=1e-12)
         assert np.array_equal(out[-1], G_f)
+
+
+@pytest.mark.parametrize("same_angle", [False, True])
+def test_placement_edges_are_the_pairs_sharing_grasps_easiest_first(box_model, same_angle):
+    # Every pair of usable placements that shares a grasp within the limit, and only
+    # those, in increasing order, each with its shared grasps by their worst tilt at the
+    # two ends (ties in grasp order): the scan of every pair gives the same dict.
+    ctx = PlanningContext(box_model)
+    graph, V = ctx.graph, len(box_model.placements)
+    for tilt_deg in (5.0, 20.0, 45.0, 90.0):
+        tilt = np.radians(tilt_deg)
+        want = {}
+        for a in range(V):
+            for b in range(a + 1, V):
+                if ctx.placement_ok[a] and ctx.placement_ok[b]:
+                    shared = graph.shared_grasps(a, b, tilt, same_angle=same_angle)
+                    if len(shared):
+                        order = np.argsort(graph.pair_min_tilt[a, b, shared], kind="stable")
+                        want[(a, b)] = [int(g) for g in shared[order]]
+        got = ctx.placement_edges(tilt_deg, same_angle)
+        assert list(got) == list(want)
+        assert {e: [gf.index for gf in gfs] for e, gfs in got.items()} == want
+        assert all(not gf.key.endswith("r") for gfs in got.values() for gf in gfs)
+    assert len(ctx.placement_edges(90.0, same_angle)) > 0  # the test is not empty

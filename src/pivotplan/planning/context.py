@@ -398,16 +398,21 @@ class PlanningContext:
             graph = self.graph
             tilt = np.radians(tilt_limit_deg)
             edges = {}
-            V = len(self.model.placements)
-            for a in range(V):
-                for b in range(a + 1, V):
-                    if not (self.placement_ok[a] and self.placement_ok[b]):
-                        continue
-                    shared = graph.shared_grasps(a, b, tilt, same_angle=same_angle)
-                    if len(shared):
-                        # Grasps that are easy at both ends (smallest worst tilt) first.
-                        order = np.argsort(graph.pair_min_tilt[a, b, shared], kind="stable")
-                        edges[(a, b)] = [self.grasp_frame(int(g)) for g in shared[order]]
+            ok = np.flatnonzero(self.placement_ok)
+            # The pairs that share a grasp at all (graph.connectivity's test), in order:
+            # the others need no look at their grasps.
+            if same_angle:
+                rows = [np.any(graph.pair_min_tilt[a, ok] <= tilt, axis=1) for a in ok]  # (k, g) at a time
+                joined = np.array(rows, dtype=bool).reshape(len(ok), len(ok))
+            else:
+                at = (graph.min_tilt[ok] <= tilt).astype(np.int32)  # (k, g)
+                joined = (at @ at.T) > 0
+            for ia, ib in zip(*np.nonzero(np.triu(joined, 1)), strict=True):
+                a, b = int(ok[ia]), int(ok[ib])
+                shared = graph.shared_grasps(a, b, tilt, same_angle=same_angle)
+                # Grasps that are easy at both ends (smallest worst tilt) first.
+                order = np.argsort(graph.pair_min_tilt[a, b, shared], kind="stable")
+                edges[(a, b)] = [self.grasp_frame(g) for g in shared[order].tolist()]
             self._edges[key] = edges
         return self._edges[key]
 
