@@ -44,9 +44,14 @@ _COL_SIN = np.array([math.sin(j * math.pi / 180.0) for j in range(721)])
 
 @njit(cache=True, inline="always")
 def _rotate_axis_angle(axis, angle, out):
+    _rotate_cos_sin(axis, math.cos(angle), math.sin(angle), out)
+
+
+@njit(cache=True, inline="always")
+def _rotate_cos_sin(axis, c, s, out):
+    """``out`` (3, 3): the rotation about the unit ``axis`` by the angle of cosine ``c`` and
+    sine ``s`` (Rodrigues)."""
     x, y, z = axis[0], axis[1], axis[2]
-    c = math.cos(angle)
-    s = math.sin(angle)
     t = 1.0 - c
     out[0, 0] = c + x * x * t
     out[0, 1] = x * y * t - z * s
@@ -1124,20 +1129,10 @@ def _sweep_columns(state):
             while e < J1:
                 # Column e, and the columns its height error may turn the object into
                 # when that is more than max_turn (only then does _swing_ok read them).
-                if filled < J1 and filled <= e:
-                    hi = min(J1, max(e + 1, filled + _BLOCK))
-                    _fill_columns(
-                        filled, hi, d, n_axis, R_s, hull, edges, hausdorff, robust, gravity_ok, plane_x,
-                        center, com, com_margin, grasp_margin, lever_margin, max_force, plane_y, dz_plane,
-                        max_turn, tie, band, low_off, free2, goal2, base, row_lo, clearance, z_min, z_max,
-                        R_col, basic, tneed, feasible, goal_cells, zs, xs, ys, adj_ptr, adj_idx, col_h,
-                        pre_h, pre_basic, pre_tneed,
-                    )  # fmt: skip
-                    filled = hi
-                if basic[e] and max_turn < tneed[e] <= max_swing:
-                    reach = e + int(math.ceil(tneed[e] * 180.0 / math.pi - 1e-9))
-                    if filled < J1 and filled <= reach:
-                        hi = min(J1, max(reach + 1, filled + _BLOCK))
+                need = e
+                for _ in range(2):  # column e, then (known from it) the columns it may reach
+                    if filled < J1 and filled <= need:
+                        hi = min(J1, max(need + 1, filled + _BLOCK))
                         _fill_columns(
                             filled, hi, d, n_axis, R_s, hull, edges, hausdorff, robust, gravity_ok, plane_x,
                             center, com, com_margin, grasp_margin, lever_margin, max_force, plane_y, dz_plane,
@@ -1146,6 +1141,9 @@ def _sweep_columns(state):
                             pre_h, pre_basic, pre_tneed,
                         )  # fmt: skip
                         filled = hi
+                    if not (basic[e] and max_turn < tneed[e] <= max_swing):
+                        break
+                    need = e + int(math.ceil(tneed[e] * 180.0 / math.pi - 1e-9))
                 if not _swing_ok(e, basic, tneed, max_turn, max_swing):
                     break
                 if tneed[e] <= max_turn:
@@ -1349,16 +1347,12 @@ def grid_rows(n_axis, G_s, corners, tilt):
     nr = hi - lo + 1
     low_off = np.empty(nr)
     g = np.empty(3)
-    nx, ny, nz = n_axis[0], n_axis[1], n_axis[2]
     for i in range(nr):
-        # The third row of _rotate_axis_angle(n_axis, (lo + i - 180) degrees), its cos and
-        # sin read from the table of whole degrees (the same numbers).
+        # _rotate_axis_angle(n_axis, (lo + i - 180) degrees), its cos and sin read from
+        # the table of whole degrees (the same numbers).
         m = lo + i - 180
         cs, sn = (_COL_COS[m], _COL_SIN[m]) if m >= 0 else (_COL_COS[-m], -_COL_SIN[-m])
-        t = 1.0 - cs
-        R[2, 0] = nz * nx * t - ny * sn
-        R[2, 1] = nz * ny * t + nx * sn
-        R[2, 2] = cs + nz * nz * t
+        _rotate_cos_sin(n_axis, cs, sn, R)
         for c in range(3):  # third row of R @ G_s
             g[c] = R[2, 0] * G_s[0, c] + R[2, 1] * G_s[1, c] + R[2, 2] * G_s[2, c]
         low = _INF
