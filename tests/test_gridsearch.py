@@ -41,8 +41,9 @@ def _rz(deg: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def _run_kernel(g: dict):
-    """Call grid_search on the synthetic grid ``g``; (outputs, the filled cells record).
+def _run_kernel(g: dict, bound: float = np.inf):
+    """Call grid_search on the synthetic grid ``g`` (a path must cost less than ``bound``);
+    (outputs, the filled cells record).
 
     Every value has the type the planner passes (float, int, bool, C-contiguous float64
     and bool arrays), so the kernel's cached compilation is used.
@@ -83,7 +84,7 @@ def _run_kernel(g: dict):
     )
     delta = float(g["delta"])
     exact = bool(abs(delta - round(delta)) < 1e-6)
-    start = GridStart(int(g["d"]), delta, exact, 0.0, _DEG, np.inf, int(row0), 0, 180 - row0)
+    start = GridStart(int(g["d"]), delta, exact, 0.0, _DEG, float(bound), int(row0), 0, 180 - row0)
     return grid_search(cells, geom, lim, start), cells
 
 
@@ -274,6 +275,28 @@ def test_random_grids_match_dijkstra(goal_set):
         solved += np.isfinite(_check_against_reference(g))
     # Both outcomes occur: the comparison covers paths and their absence.
     assert 30 <= solved <= 140, solved
+
+
+@pytest.mark.parametrize("goal_set", [False, True], ids=["single-goal", "goal-set"])
+def test_a_bound_above_the_best_path_keeps_that_path(goal_set):
+    # search_both may search either direction first and bounds the second by the first's
+    # cost (the next float up for direction +1, which wins ties): that gives the same
+    # path only if a bound above a direction's best path leaves the path itself, among
+    # paths of equal cost too, as it is; a bound at its cost leaves no path.
+    rng = np.random.default_rng(20261225 + goal_set)
+    bounded = 0
+    for _ in range(150):
+        g = _random_grid(rng, goal_set)
+        (best, j, r, psi, *_), _ = _run_kernel(g)
+        if not np.isfinite(best):
+            continue
+        for bound in (np.nextafter(best, np.inf), best + 0.5, best + 7.0):
+            (b2, j2, r2, psi2, *_), _ = _run_kernel(g, bound)
+            assert (b2, j2, r2, psi2) == (best, j, r, psi), (bound, g)
+        (b3, j3, *_), _ = _run_kernel(g, best)
+        assert j3 == -1 and b3 == best
+        bounded += 1
+    assert bounded >= 30, bounded
 
 
 def test_one_angle_free_lookup_is_the_array_lookup():

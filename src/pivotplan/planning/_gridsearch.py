@@ -736,21 +736,27 @@ def _release_code(
 
 @_njit_no_runtime
 def _settle(
-    pending, n_pending, best, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr, adj_idx,
-    hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F, rows_t, heights, a_t,
-    b_t, done, M_t, R_t, axis_t
+    pending, n_pending, best, limit, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr,
+    adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F, rows_t,
+    heights, a_t, b_t, done, M_t, R_t, axis_t, failed
 ):  # fmt: skip
     """Check the goal cells set aside (``pending[:n_pending]``: column, row, total cost,
-    angle) cheapest first, in the order they were met among equal costs, until one checks
-    out: it is the best of them, as it would have been had each been checked when met.
-    Those after it cost as much or more, so all are settled. The arguments after
-    ``row0`` are those of :func:`rolling_feasible` and :func:`_release_code`, and
+    angle, the order met) that cost less than ``best`` and at most ``limit``, cheapest
+    first, in the order they were met among equal costs, until one checks out: it is the
+    best of them, as it would have been had each been checked when met. The arguments
+    after ``row0`` are those of :func:`rolling_feasible` and :func:`_release_code`, and
     scratch: ``done`` (at least ``n_pending``,) bool, ``M_t``, ``R_t`` (3, 3), ``axis_t``
-    (3,). Compiled without numba's runtime, as its callers and callees are: it makes no
-    array.
+    (3,); ``failed`` (4,): the last cell that failed its check in the order the cells are
+    met in a search that checks each when met (column, cost, order met, its code: see
+    :func:`_note_failure`). Compiled without numba's runtime, as its callers and callees
+    are: it makes no array.
 
-    Returns (best, j, r, goal_psi): j = -1 when none beat ``best``; with a goal set,
-    ``R_goal`` (3, 3) is then overwritten with the placement turned to the path's yaw.
+    The cells left (not checked, cheaper than ``best``: more than ``limit``) are moved
+    to the front of ``pending``, in their order.
+
+    Returns (best, j, r, goal_psi, n_left, least): j = -1 when none beat ``best``; with a
+    goal set, ``R_goal`` (3, 3) is then overwritten with the placement turned to the
+    path's yaw; the count of cells left and the least cost among them (inf: none).
     (Only numbers are returned.)
     """
     col = -1
@@ -767,7 +773,7 @@ def _settle(
             if not done[p] and pending[p, 2] < total:
                 total = pending[p, 2]
                 q = p
-        if q < 0:  # none left below best
+        if q < 0 or total > limit:  # none left below best, or none due yet
             break
         done[q] = True
         j = int(pending[q, 0])
@@ -778,7 +784,8 @@ def _settle(
                 z_min, z_max, step, rows_t, heights, known, M_t, axis_t,
             )  # fmt: skip
             if code == 0:
-                return total, j, r, pending[q, 3]
+                return total, j, r, pending[q, 3], 0, _INF
+            _note_failure(failed, pending, q, code)
             continue
         if j != col:  # the column's roll, as the sweep made it
             col = j
@@ -794,24 +801,46 @@ def _settle(
             for u in range(3):  # R_goal[:, :] = R_t (a slice's copy needs the runtime)
                 for w in range(3):
                     R_goal[u, w] = R_t[u, w]
-            return total, j, r, float(r - row0)
-    return best, -1, -1, 0.0
+            return total, j, r, float(r - row0), 0, _INF
+        _note_failure(failed, pending, q, code)
+    n_left = 0
+    least = _INF
+    for p in range(n_pending):
+        if not done[p] and pending[p, 2] < best:
+            if n_left != p:
+                for u in range(pending.shape[1]):
+                    pending[n_left, u] = pending[p, u]
+            least = min(least, pending[p, 2])
+            n_left += 1
+    return best, -1, -1, 0.0, n_left, least
+
+
+@njit(cache=True, inline="always")
+def _note_failure(failed, pending, q, code):
+    """Keep the goal cell ``pending[q]`` in ``failed`` (see :func:`_settle`) when it comes
+    later than the one kept in the order a search checking each cell when met would
+    check them: by column, then (a goal set's column, cheapest first) cost, then the
+    order met."""
+    j, cost, met = pending[q, 0], pending[q, 2], pending[q, 4]
+    if j > failed[0] or (j == failed[0] and (cost > failed[1] or (cost == failed[1] and met > failed[2]))):
+        failed[0], failed[1], failed[2], failed[3] = j, cost, met, code
 
 
 @_njit_no_runtime
 def _settle_full(
     pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
     adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F,
-    rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t,
+    rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t, failed,
 ):  # fmt: skip
-    """:func:`_settle` of a full ``pending`` (a safety net: its room exceeds what can be set
-    aside between two settles). The path is the same as had they been settled later with
-    the rest: the later ones must then cost strictly less than the best of these, so among
-    equal costs the first met still wins, and the search's bound only tightens sooner."""
-    b, jj, rr, psi = _settle(
-        pending, pending.shape[0], best, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr,
-        adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F, rows_t,
-        heights, a_t, b_t, done_t, M_t, R_t, axis_t,
+    """:func:`_settle` of a full ``pending``, at any cost (a safety net: its room is more
+    than a sweep usually sets aside). The path is the same as had they been settled later
+    with the rest: the later ones must then cost strictly less than the best of these, so
+    among equal costs the first met still wins; only more cells may be checked. None is
+    left."""
+    b, jj, rr, psi, _, _ = _settle(
+        pending, pending.shape[0], best, _INF, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
+        adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F,
+        rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t, failed,
     )  # fmt: skip
     if jj >= 0:
         return b, jj, rr, psi
@@ -867,7 +896,7 @@ def grid_search(cells, geom, lim, start):
         box corners (gripper frame), grasp centre (object frame).
     cos_tilt, clearance, z_min, z_max, step : float
     bound : float
-        Cost of the best path found so far (prunes).
+        Only a path that costs less is taken (it prunes): the cost of a path known, or inf.
     row0 : int
     tie : float
         Height band of the contact set above the lowest point, metres (see
@@ -892,7 +921,9 @@ def grid_search(cells, geom, lim, start):
         Cost tables (before and after turning within columns), for backtracking; only
         the columns up to the last one searched are written.
     reached, stage2_code : int
-        Goal cells tried, and the last stage-2 failure code.
+        Goal cells met that might have beaten the best path (each set aside to be
+        checked), and the stage-2 failure code of the last goal cell that failed, in the
+        order a search checking each cell when met would check them (0: none).
     R_goal : (3, 3) float
         Goal set: the placement turned to the yaw the path rolls to.
     last : int
@@ -948,11 +979,6 @@ def grid_search(cells, geom, lim, start):
     post = np.empty((J1, nr), dtype=np.float32)
     goal_set = goal_cells.shape[0] > 0
     best = bound
-    j_goal = -1
-    r_goal = -1
-    goal_psi = 0.0
-    reached = 0
-    code2 = 0
     c = np.full(nr, _INF)
     # What _fill_columns takes besides the records' fields: the grasp's tables twice
     # over, and scratch (the sweep makes no array: see _sweep_columns).
@@ -979,8 +1005,6 @@ def grid_search(cells, geom, lim, start):
         return _INF, -1, -1, 0.0, pre, post, 0, 0, R_f.copy(), -1
     F = np.empty((3, 3))
     R_goal = R_f.copy()
-    tried = np.zeros(nr, dtype=np.bool_)
-    last = -1  # the last column with a reachable cell
     # Scratch of the goal set's rolls.
     m_t = int(math.ceil(math.pi / step)) + 2  # steps of the longest roll, and one
     a_t = np.empty(m_t)
@@ -988,38 +1012,29 @@ def grid_search(cells, geom, lim, start):
     rows_t = np.empty((m_t, 3))
     heights = np.empty(m_t)
     known = np.zeros(3, dtype=np.int64)
-    # Once a path is known, the goal cells that might beat it are set aside, not checked
-    # at once (a sweep improves its best path a little at almost every column: more
-    # object turn, less roll), and settled cheapest first (:func:`_settle`) at columns
-    # further apart (1, 2, 4, 8, then every 16 after the first path) and at the end: a few
-    # roll checks instead of tens, and a bound still tight enough to stop the sweep.
-    # Between two settles at most 16 columns set cells aside (one each for a single goal):
-    # room for 17. (Were it full, settling then gives the same path: see _settle_full.)
-    pending = np.empty((17 * (nr if goal_set else 1) + 16, 4))
+    # The goal cells set aside (column, row, cost, angle, order met) until no later column
+    # can hold a cheaper one (see _sweep_columns): most are settled within a few columns
+    # (were it full, settling then gives the same path: see _settle_full).
+    pending = np.empty(((33 * nr + 16) if goal_set else J1 + 1, 5))
     done_t = np.empty(pending.shape[0], dtype=np.bool_)  # _settle's scratch
-    n_pending = 0
-    settle_at = J1
-    gap = 1
+    failed = np.array([-1.0, 0.0, 0.0, 0.0])  # the last goal cell that failed (_note_failure)
     # The roll of a goal set's column (and scratch of the stage-2 checks).
     R_t = np.eye(3)
     M_t = np.empty((3, 3))
     axis_t = np.zeros(3)
-    angle_t = 0.0
-    n_t = 1
-    # Once a path is known, the search also stops where no later column can beat it: its
-    # cost so far plus the least stage-2 roll from any later column (every path's cost
-    # only grows from column to column).
+    # The search stops where no later column can beat the best path: its cost so far plus
+    # the least stage-2 roll from any later column (every path's cost only grows from
+    # column to column).
     k0, rho, phi0 = _roll_cosine(n_axis, R_s, R_f, goal_set)
     best, j_goal, r_goal, goal_psi, reached, code2, last = _sweep_columns(
         (
-            F, F_f, J1, M_t, R_col, R_f, R_goal, R_s, R_t, a_t, adj_idx, adj_ptr, angle_t, axis_t, b_t,
-            band, base, basic, best, c, center, clearance, code2, col_h, com, com_margin, corners,
-            cos_tilt, d, delta, done_t, dz_plane, edges, exact_goal, feasible, filled, free2, gap, goal2,
-            goal_cells, goal_psi, goal_set, grasp_margin, gravity_ok, hausdorff, heights, hull, i, j_goal,
-            k0, known, last, lever_margin, low_off, max_force, max_swing, max_turn, n_axis, n_pending,
-            n_t, nr, pending, phi0, plane_x, plane_y, post, pre, pre_basic, pre_h, pre_tneed, r_goal,
-            reached, ref, rho, robust, row0, row_lo, rows_t, settle_at, side, sstate, stable, step,
-            theta0, tie, tneed, tried, x_obj, xs, ys, z_max, z_min, zs,
+            F, F_f, J1, M_t, R_col, R_f, R_goal, R_s, R_t, a_t, adj_idx, adj_ptr, axis_t, b_t, band, base,
+            basic, best, c, center, clearance, col_h, com, com_margin, corners, cos_tilt, d, delta, done_t,
+            dz_plane, edges, exact_goal, failed, feasible, filled, free2, goal2, goal_cells, goal_set,
+            grasp_margin, gravity_ok, hausdorff, heights, hull, k0, known, lever_margin, low_off, max_force,
+            max_swing, max_turn, n_axis, nr, pending, phi0, plane_x, plane_y, post, pre, pre_basic, pre_h,
+            pre_tneed, ref, rho, robust, row0, row_lo, rows_t, side, sstate, stable, step, theta0, tie, tneed,
+            x_obj, xs, ys, z_max, z_min, zs,
         ),
     )  # fmt: skip
     return best, j_goal, r_goal, goal_psi, pre, post, reached, code2, R_goal, last
@@ -1088,36 +1103,46 @@ def _column_costs(j, d, nr, into, relax, c, pre, post, feasible):
 
 @_njit_no_runtime
 def _sweep_columns(state):
-    """:func:`grid_search`'s sweep over the columns and its last settle, compiled without
-    numba's runtime (no reference counts: they were a fifth of the search's time), so
-    it makes no array: grid_search makes them all and hands them in, with its numbers,
-    in ``state`` (the names grid_search gives them, in alphabetical order).
+    """:func:`grid_search`'s sweep over the columns, compiled without numba's runtime (no
+    reference counts: they were a fifth of the search's time), so it makes no array:
+    grid_search makes them all and hands them in, with its numbers, in ``state`` (the
+    names grid_search gives them, in alphabetical order).
+
+    A goal cell the sweep meets is set aside with its cost (its gripper rotation, stage 2
+    included, should its stage-2 roll check out), not checked at once: it is checked
+    (:func:`_settle`) once no later column can hold a cheaper one (``lb``, the least cost
+    of a path through a later column, has reached its cost), cheapest first. The first
+    that checks out is the best path, as it would be had each cell been checked when met
+    and the cheapest kept; the cells that cost more than it are never checked.
 
     Returns ``(best, j_goal, r_goal, goal_psi, reached, stage2_code, last)``."""
     (
-        F, F_f, J1, M_t, R_col, R_f, R_goal, R_s, R_t, a_t, adj_idx, adj_ptr, angle_t, axis_t, b_t, band,
-        base, basic, best, c, center, clearance, code2, col_h, com, com_margin, corners, cos_tilt, d,
-        delta, done_t, dz_plane, edges, exact_goal, feasible, filled, free2, gap, goal2, goal_cells,
-        goal_psi, goal_set, grasp_margin, gravity_ok, hausdorff, heights, hull, i, j_goal, k0, known,
-        last, lever_margin, low_off, max_force, max_swing, max_turn, n_axis, n_pending, n_t, nr, pending,
-        phi0, plane_x, plane_y, post, pre, pre_basic, pre_h, pre_tneed, r_goal, reached, ref, rho, robust,
-        row0, row_lo, rows_t, settle_at, side, sstate, stable, step, theta0, tie, tneed, tried, x_obj,
-        xs, ys, z_max, z_min, zs,
+        F, F_f, J1, M_t, R_col, R_f, R_goal, R_s, R_t, a_t, adj_idx, adj_ptr, axis_t, b_t, band, base,
+        basic, best, c, center, clearance, col_h, com, com_margin, corners, cos_tilt, d, delta, done_t,
+        dz_plane, edges, exact_goal, failed, feasible, filled, free2, goal2, goal_cells, goal_set,
+        grasp_margin, gravity_ok, hausdorff, heights, hull, k0, known, lever_margin, low_off, max_force,
+        max_swing, max_turn, n_axis, nr, pending, phi0, plane_x, plane_y, post, pre, pre_basic, pre_h,
+        pre_tneed, ref, rho, robust, row0, row_lo, rows_t, side, sstate, stable, step, theta0, tie, tneed,
+        x_obj, xs, ys, z_max, z_min, zs,
     ) = state  # fmt: skip
+    j_goal = -1
+    r_goal = -1
+    goal_psi = 0.0
+    reached = 0
+    last = -1  # the last column with a reachable cell
+    n_pending = 0
+    least = _INF  # the least cost set aside
+    lb = 0.0  # every path through a later column costs at least this
     for j in range(J1):
-        if j_goal >= 0 and settle_at == J1:
-            settle_at = j  # the first path is known: settle from here on
-        if n_pending > 0 and j >= settle_at:
-            b, jj, rr, psi = _settle(
-                pending, n_pending, best, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr,
-                adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F,
-                rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t,
+        if least <= lb:  # no later column can beat the cheapest cell set aside: settle
+            b, jj, rr, psi, n_pending, least = _settle(
+                pending, n_pending, best, lb, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
+                adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref,
+                side, F, rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t, failed,
             )  # fmt: skip
             if jj >= 0:
                 best, j_goal, r_goal, goal_psi = b, jj, rr, psi
-            n_pending = 0
-            gap = min(2 * gap, 16)
-            settle_at = j + gap
+                break  # it costs at most lb: no later path beats it
         # stable[j] (the grid's pivot columns): the height error turns the object by at
         # most max_swing here, every column it may turn into is stable (basic), and
         # the run of such columns from j on reaches one where the error is within
@@ -1159,7 +1184,10 @@ def _sweep_columns(state):
         cmin = _column_costs(j, d, nr, into, stable[j], c, pre, post, feasible)
         if cmin < _INF:
             last = j
-        if cmin >= best or (best < _INF and cmin + _roll_floor(j, d, J1, k0, rho, phi0) >= best):
+        if cmin >= best:
+            break
+        lb = cmin + _roll_floor(j, d, J1, k0, rho, phi0)
+        if lb >= best:
             break
         if not goal_set:
             g = (delta + d * j + 180.0) % 360.0 - 180.0
@@ -1182,39 +1210,30 @@ def _sweep_columns(state):
             total0 = c[r] + abs(g - (r - row0))
             if total0 + roll0 >= best:
                 continue
+            if n_pending == pending.shape[0]:
+                best, j_goal, r_goal, goal_psi = _settle_full(
+                    pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known, step,
+                    row0, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min,
+                    z_max, x_obj, ref, side, F, rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t, failed,
+                )  # fmt: skip
+                n_pending = 0
+                least = _INF
+                if total0 + roll0 >= best:
+                    continue
+            cost = total0 + roll0
+            pending[n_pending, 0] = j
+            pending[n_pending, 1] = r
+            pending[n_pending, 2] = cost
+            pending[n_pending, 3] = g
+            pending[n_pending, 4] = reached
             reached += 1
-            if j_goal >= 0:  # a path is known: better ones are checked at the end
-                if n_pending == pending.shape[0]:
-                    best, j_goal, r_goal, goal_psi = _settle_full(
-                        pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known,
-                        step, row0, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance,
-                        z_min, z_max, x_obj, ref, side, F, rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t
-                    )  # fmt: skip
-                    n_pending = 0
-                pending[n_pending, 0] = j
-                pending[n_pending, 1] = r
-                pending[n_pending, 2] = total0 + roll0
-                pending[n_pending, 3] = g
-                n_pending += 1
-                continue
-            code, angle = rolling_feasible(
-                R_col[j], R_f, F_f, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance,
-                z_min, z_max, step, rows_t, heights, known, M_t, axis_t,
-            )  # fmt: skip
-            if code != 0:
-                code2 = code
-                continue
-            total = total0 + angle * 180.0 / math.pi
-            if total < best:
-                best = total
-                j_goal = j
-                r_goal = r
-                goal_psi = g
+            n_pending += 1
+            least = min(least, cost)
             continue
         # Goal set: the placement's yaw is free, so roll to the yaw nearest this
-        # column, and try the reachable goal cells cheapest first. Along the roll the
-        # gripper's -z_world is a(t) cos(theta) + b(t) sin(theta): one table per column
-        # settles the tilt of every candidate before the full check.
+        # column; set the reachable goal cells aside (one roll for the whole column:
+        # along it the gripper's -z_world is a(t) cos(theta) + b(t) sin(theta), one table
+        # per column settles the tilt of every candidate before the full check).
         pivot_end_ok = not (stable[j] and tneed[j] > max_turn)  # see the single goal above
         some = False
         for i in range(nr):
@@ -1227,74 +1246,38 @@ def _sweep_columns(state):
         roll_t = angle_t * 180.0 / math.pi
         if cmin + roll_t >= best:
             continue
-        n_t = max(1, int(math.ceil(angle_t / step - 1e-9)))
-        known[0] = 0  # nothing known of this column's roll yet (made when first needed)
-        known[1] = 0
-        Rj = R_col[j]
-        if j_goal >= 0:
-            # A path is known: set the goal cells that might beat it aside, in the order
-            # they would be tried (by cost, then row: one roll for the whole column).
-            for i in range(nr):
-                if goal_cells[j, i] and c[i] + roll_t < best:
-                    if pivot_end_ok or ((j == 0 or not stable[j - 1]) and pre[j, i] == c[i]):
-                        reached += 1
-                        theta = theta0 + (i - row0) - d * j
-                        if n_pending == pending.shape[0]:
-                            best, j_goal, r_goal, goal_psi = _settle_full(
-                                pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f,
-                                known, step, row0, hull, adj_ptr, adj_idx, hausdorff, corners, center,
-                                cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F, rows_t, heights, a_t,
-                                b_t, done_t, M_t, R_t, axis_t
-                            )  # fmt: skip
-                            n_pending = 0
-                        pending[n_pending, 0] = j
-                        pending[n_pending, 1] = i
-                        pending[n_pending, 2] = c[i] + roll_t
-                        pending[n_pending, 3] = theta
-                        n_pending += 1
-            continue
         for i in range(nr):
-            tried[i] = False
-        while True:
-            r = -1
-            rc = _INF
-            for i in range(nr):
-                if goal_cells[j, i] and not tried[i] and c[i] < rc:
-                    rc = c[i]
-                    r = i
-            if r < 0 or rc + roll_t >= best:
-                break
-            tried[r] = True
-            if not (pivot_end_ok or ((j == 0 or not stable[j - 1]) and pre[j, r] == rc)):
-                continue
-            reached += 1
-            theta = theta0 + (r - row0) - d * j
-            code = _release_code(
-                Rj, axis_t, angle_t, n_t, theta, x_obj, ref, side, F, hull, adj_ptr, adj_idx, center, rows_t,
-                heights, known, a_t, b_t, corners, cos_tilt, clearance, z_min, z_max, hausdorff,
-            )  # fmt: skip
-            angle = angle_t
-            if code != 0:
-                code2 = code
-                continue
-            total = rc + angle * 180.0 / math.pi
-            if total < best:
-                best = total
-                j_goal = j
-                r_goal = r
-                goal_psi = float(r - row0)
-                for u in range(3):  # R_goal[:, :] = R_t (a slice's copy needs the runtime)
-                    for w in range(3):
-                        R_goal[u, w] = R_t[u, w]
-            break
-    if n_pending > 0:  # the goal cells set aside: the best of them, if one beats the path known
-        b, jj, rr, psi = _settle(
-            pending, n_pending, best, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr,
-            adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F,
-            rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t,
+            if goal_cells[j, i] and c[i] + roll_t < best:
+                if pivot_end_ok or ((j == 0 or not stable[j - 1]) and pre[j, i] == c[i]):
+                    if n_pending == pending.shape[0]:
+                        best, j_goal, r_goal, goal_psi = _settle_full(
+                            pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known,
+                            step, row0, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt,
+                            clearance, z_min, z_max, x_obj, ref, side, F, rows_t, heights, a_t, b_t, done_t,
+                            M_t, R_t, axis_t, failed,
+                        )  # fmt: skip
+                        n_pending = 0
+                        least = _INF
+                        if c[i] + roll_t >= best:
+                            continue
+                    cost = c[i] + roll_t
+                    pending[n_pending, 0] = j
+                    pending[n_pending, 1] = i
+                    pending[n_pending, 2] = cost
+                    pending[n_pending, 3] = theta0 + (i - row0) - d * j
+                    pending[n_pending, 4] = reached
+                    reached += 1
+                    n_pending += 1
+                    least = min(least, cost)
+    if n_pending > 0:  # the cells set aside: the best of them
+        b, jj, rr, psi, n_pending, least = _settle(
+            pending, n_pending, best, _INF, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
+            adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side,
+            F, rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t, failed,
         )  # fmt: skip
         if jj >= 0:
             best, j_goal, r_goal, goal_psi = b, jj, rr, psi
+    code2 = int(failed[3])
     return best, j_goal, r_goal, goal_psi, reached, code2, last
 
 
@@ -1535,9 +1518,23 @@ def path_motion(j, i, d, pre, post, feasible, stable, i0, goal_psi, n_axis, R_s,
 
 
 @njit(cache=True)
+def _first_direction(geom, lim, start, goal_set):
+    """The direction of object rotation searched first: the one that turns the object
+    sooner to where stage 2's roll is least (see :func:`_roll_cosine`)."""
+    n_axis, R_s, R_f = geom[8], geom[11], geom[12]
+    phi0 = _roll_cosine(n_axis, R_s, R_f, goal_set)[2]
+    ahead = phi0 % (2.0 * math.pi)  # the turn to the least roll in direction +1
+    return 1 if ahead <= math.pi else -1
+
+
+@njit(cache=True)
 def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, geom, lim, start, columns):
     """:func:`grid_search` in both directions of object rotation, the second bounded by
-    the first's cost; the cheaper path wins (the first on a tie).
+    the first's cost; the cheaper path wins (direction +1's on a tie).
+
+    The direction searched first is the one likely to hold the cheaper path
+    (:func:`_first_direction`), so that the second is bounded tightly; which it is does
+    not change the path (a bound above a direction's best path leaves that path as it is).
 
     ``start`` is a :class:`GridStart` whose ``d`` and ``bound`` are ignored; the grid's
     output arrays are made here, one set per direction. ``columns``: ``(pre_h, pre_basic,
@@ -1549,7 +1546,8 @@ def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, g
         ``(cost, d, j, r, goal_psi, pre, post, feasible, stable, R_goal)`` of the
         cheapest path; ``d == 0`` when there is none.
     reached, code2 : int
-        Goal cells tried in both directions, and the last stage-2 failure code.
+        Goal cells met in both directions, and the last stage-2 failure code (direction
+        -1's, or if none direction +1's).
     any_stable : bool
         Some column the searches reached is a pivot column.
     """
@@ -1566,10 +1564,11 @@ def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, g
     best_stable = np.zeros(0, dtype=np.bool_)
     best_goal = np.eye(3)
     reached = 0
-    code2 = 0
+    codes = np.zeros(2, dtype=np.int64)  # the last stage-2 failure code, by direction
     any_stable = False
-    for d in (1, -1):
-        if best_cost == 0.0:  # nothing beats a path without gripper rotation
+    first = _first_direction(geom, lim, start, goal_set)
+    for d in (first, -first):
+        if best_cost == 0.0 and best_d == 1:  # nothing beats a path without gripper rotation
             break
         R_col = np.empty((J1, 3, 3))
         stable = np.zeros(J1, dtype=np.bool_)
@@ -1579,16 +1578,17 @@ def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, g
         goal_cells = np.empty((J1, nr) if goal_set else (0, 0), dtype=np.bool_)
         cells = (feasible, stable, goal_cells, R_col, sources, band, low_off, free_table, goal_lookup)
         cells = cells + columns
-        here = (d, delta, exact_goal, theta0, step, best_cost, row0, base, row_lo)
+        # The second search only takes a cheaper path; on a tie, direction +1's.
+        bound = np.nextafter(best_cost, _INF) if d == 1 else best_cost
+        here = (d, delta, exact_goal, theta0, step, bound, row0, base, row_lo)
         cost, j, r, goal_psi, pre, post, n_reached, code, R_goal, last = grid_search(cells, geom, lim, here)
         reached += n_reached
-        if code != 0:
-            code2 = code
+        codes[0 if d == 1 else 1] = code
         for m in range(max(last, 0) + 1):
             if stable[m]:
                 any_stable = True
                 break
-        if j >= 0 and cost < best_cost:
+        if j >= 0 and (cost < best_cost or (cost == best_cost and d == 1)):
             best_cost = cost
             best_d = d
             best_j = j
@@ -1599,6 +1599,7 @@ def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, g
             best_feasible = feasible
             best_stable = stable
             best_goal = R_goal
+    code2 = codes[1] if codes[1] != 0 else codes[0]
     best = (
         best_cost,
         best_d,
