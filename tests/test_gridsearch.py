@@ -478,7 +478,7 @@ def test_end_pose_is_the_snap_angle_tilt_and_lookup_of_the_python_arithmetic(rng
     # The problem's ends as one kernel call: the gripper snapped onto the grasp axis, its
     # relative angle, its tilt and the collision-free lookup, against numpy's arithmetic
     # and GraspFrame's own methods.
-    from pivotplan.planning._gridsearch import end_pose
+    from pivotplan.planning._gridsearch import end_pose, end_poses
     from pivotplan.planning.onegrasp import tilt_of
 
     for _ in range(200):
@@ -500,6 +500,17 @@ def test_end_pose_is_the_snap_angle_tilt_and_lookup_of_the_python_arithmetic(rng
         assert tilt == pytest.approx(float(tilt_of(want[None])[0]), abs=1e-12)
         if abs(theta_deg % 1.0 - 0.5) < 0.499:  # clear of a whole degree: one answer
             assert bool(free) == bool(gf.free_at(theta_deg))
+        # Both ends in one call (the planner's): each end's numbers, bit for bit.
+        other = _grasp_frame(rng)
+        R2, G2 = random_rotation(rng), random_rotation(rng)
+        both = end_poses(R, np.ascontiguousarray(G), gf.kernel_grasp, R2, G2, other.kernel_grasp)
+        for got, want_end in zip(
+            (both[:4], both[4:]),
+            (end_pose(R, np.ascontiguousarray(G), gf.kernel_grasp), end_pose(R2, G2, other.kernel_grasp)),
+            strict=True,
+        ):
+            np.testing.assert_array_equal(got[0], want_end[0])
+            assert got[1:] == want_end[1:]
 
 
 def test_pivot_search_makes_the_axis_plane_and_angles_as_python_does(rng):

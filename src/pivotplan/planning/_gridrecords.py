@@ -116,7 +116,7 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
 def _compile() -> None:
     """Call every kernel the planner calls from Python once, on tiny inputs of its
     argument types (the kernels they call are compiled with them)."""
-    from ._gridsearch import end_pose, pivot_search, start_columns, yaw_towards
+    from ._gridsearch import end_poses, pivot_search, start_columns, yaw_towards
     from ._positions import held_motion, plan_arrays, quaternions_from_matrices, table_positions
 
     eye = np.eye(3)
@@ -131,7 +131,7 @@ def _compile() -> None:
     columns = start_columns(grasp, obj, v3, v3, v3, 1.0, eye, limits)
     assert columns[0].shape == (360,)
     yaw_towards(eye, eye)
-    end_pose(eye, eye, grasp)
+    end_poses(eye, eye, grasp, eye, eye, grasp)
     held_motion(np.stack([eye, eye]), np.zeros((2, 3)), False)
     quaternions_from_matrices(np.stack([eye, eye]))
     lo, hi = np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64)

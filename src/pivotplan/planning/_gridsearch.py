@@ -1958,3 +1958,12 @@ def end_pose(R_obj, G, grasp):
     theta_deg = math.degrees(_relative_angle(R_obj, out, ref, side))
     tilt = math.acos(min(1.0, max(-1.0, -z2)))
     return out, theta_deg, tilt, _free_at(free, theta_deg)
+
+
+@njit(cache=True)
+def end_poses(R_initial, G_initial, grasp_initial, R_final, G_final, grasp_final):
+    """:func:`end_pose` of a problem's two ends in one call (one call from Python, not
+    two): ``(G_snap, theta_deg, tilt, free)`` of the initial end, then of the final."""
+    a = end_pose(R_initial, G_initial, grasp_initial)
+    b = end_pose(R_final, G_final, grasp_final)
+    return a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3]

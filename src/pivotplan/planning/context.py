@@ -142,9 +142,11 @@ class PlanningContext:
         # cast is exact and keeps the order, so the minimum and its first angle are usable_tilt's.
         self._least_tilt, self._least_angle = _least_tilts(self.graph)
         # The same per grasp over the placements that may hold a released object (inf elsewhere).
-        self._rest_tilt = np.ascontiguousarray(
-            np.where(self.placement_ok[:, None], self._least_tilt, np.inf).T
-        )
+        # As Python floats, grasp by grasp (end_placements: a comprehension over a few tens
+        # of placements is quicker than three NumPy calls on them).
+        self._rest_tilt: list[list[float]] = np.where(
+            self.placement_ok[:, None], self._least_tilt, np.inf
+        ).T.tolist()
         # Every model grasp's frame, made now rather than on a problem's first use of it
         # (about 80 us each: the gripper boxes, the kernel's copies).
         for g in range(len(model.grasps)):
@@ -359,7 +361,7 @@ class PlanningContext:
             ok = np.flatnonzero(self.placement_ok).tolist()
             return [v for v in ok if _rests(self.usable_tilt(gf, v), tilt, theta_deg)]
         if theta_deg is None:
-            return np.flatnonzero(self._rest_tilt[gf.index] <= tilt).tolist()
+            return [v for v, t in enumerate(self._rest_tilt[gf.index]) if t <= tilt]
         if abs(theta_deg - np.rint(theta_deg)) >= 1e-6:
             return []
         k = int(np.rint(theta_deg)) % 360

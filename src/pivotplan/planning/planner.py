@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import SettingsError
 from ..plans.planfile import Plan, PlanStatus
 from ..plans.problem import Problem
-from ._gridsearch import end_pose  # compiled
+from ._gridsearch import end_poses  # compiled
 from .assemble import build_plan
 from .context import PlanningContext
 from .onegrasp import Limits
@@ -124,15 +124,21 @@ def _problem_ends(ctx: PlanningContext, problem: Problem, lim: Limits, tilt_deg:
         gf_f = ctx.match_grasp(problem.final.p1, problem.final.p2)
     except (ValueError, FloatingPointError) as exc:  # pragma: no cover - defensive
         return PlanStatus.ERROR, f"cannot use the problem's grasps: {exc}"
-    ends, checks = [], []
-    for st, gf in ((problem.initial, gf_i), (problem.final, gf_f)):
-        R = np.array(st.R_obj2world)  # writable: the compiled kernels are typed on it
-        # Snap the gripper exactly onto the grasp axis (the file allows a 1 degree slack),
-        # its relative angle, its tilt and whether that angle is free (GraspFrame.angle,
-        # tilt_of and GraspFrame.free_at in one call).
-        G, theta_deg, tilt, free = end_pose(R, np.array(st.R_grp2world), gf.kernel_grasp)
-        ends.append(EndPose(R, G, gf, theta_deg))
-        checks.append((tilt, free))
+    # Snap the gripper exactly onto the grasp axis (the file allows a 1 degree slack), its
+    # relative angle, its tilt and whether that angle is free (GraspFrame.angle, tilt_of and
+    # GraspFrame.free_at), both ends in one call; the rotations copied (writable: the
+    # compiled kernels are typed on it).
+    R_i, R_f = np.array(problem.initial.R_obj2world), np.array(problem.final.R_obj2world)
+    G_i, theta_i, tilt_i, free_i, G_f, theta_f, tilt_f, free_f = end_poses(
+        R_i,
+        np.array(problem.initial.R_grp2world),
+        gf_i.kernel_grasp,
+        R_f,
+        np.array(problem.final.R_grp2world),
+        gf_f.kernel_grasp,
+    )
+    ends = [EndPose(R_i, G_i, gf_i, theta_i), EndPose(R_f, G_f, gf_f, theta_f)]
+    checks = [(tilt_i, free_i), (tilt_f, free_f)]
     for (tilt, free), which in zip(checks, ("initial", "final"), strict=True):
         if tilt > lim.tilt + 1e-6:
             return (
