@@ -556,3 +556,28 @@ def _matrix_about(axis, angle):
 
     axis = np.asarray(axis, dtype=float)
     return matrix_from_axis_angle(axis / np.linalg.norm(axis), angle)
+
+
+def test_the_goal_cells_heap_and_column_order_are_the_sorts_they_stand_for(rng):
+    # The goal cells set aside are settled cheapest first, the first met among equal
+    # costs (their row in the table is the order met): the heap gives them in the order of
+    # a stable sort by cost; a settle with many failures checks them column by column,
+    # each column cheapest first.
+    from pivotplan.planning._gridsearch import _heap_pop, _heap_push, _sort_by_column
+
+    for n in (1, 2, 7, 64, 300):
+        pending = np.zeros((n, 5))
+        pending[:, 0] = rng.integers(0, 12, n)  # column
+        pending[:, 2] = rng.integers(0, 9, n) + rng.choice([0.0, 0.25], n)  # cost, with ties
+        heap = np.zeros(n, dtype=np.int64)
+        size = 0
+        for row in rng.permutation(n):  # pushed in any order
+            size = _heap_push(heap, size, int(row), pending)
+        popped = []
+        while size > 0:
+            row, size = _heap_pop(heap, size, pending)
+            popped.append(int(row))
+        assert popped == sorted(range(n), key=lambda r: (pending[r, 2], r))
+        order = rng.permutation(n).astype(np.int64)
+        _sort_by_column(order, n, pending)
+        assert order.tolist() == sorted(range(n), key=lambda r: (pending[r, 0], pending[r, 2], r))

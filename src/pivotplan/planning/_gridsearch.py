@@ -23,6 +23,8 @@ import numpy as np
 from numba import njit
 
 _INF = np.inf
+#: Candidates a settle finds by a scan before it sorts those left (see _settle).
+_SCANS = 8
 #: Columns filled per call of _fill_columns (and roll steps per call of the roll's tables).
 _BLOCK = 16
 #: The option that compiles a kernel without numba's runtime (``_nrt``): no reference
@@ -736,83 +738,185 @@ def _release_code(
 
 @_njit_no_runtime
 def _settle(
-    pending, n_pending, best, limit, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr,
+    pending, n_heap, best, limit, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull, adj_ptr,
     adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F, rows_t,
-    heights, a_t, b_t, done, M_t, R_t, axis_t, failed
+    heights, a_t, b_t, scratch, M_t, R_t, axis_t, failed
 ):  # fmt: skip
-    """Check the goal cells set aside (``pending[:n_pending]``: column, row, total cost,
-    angle, the order met) that cost less than ``best`` and at most ``limit``, cheapest
-    first, in the order they were met among equal costs, until one checks out: it is the
-    best of them, as it would have been had each been checked when met. The arguments
-    after ``row0`` are those of :func:`rolling_feasible` and :func:`_release_code`, and
-    scratch: ``done`` (at least ``n_pending``,) bool, ``M_t``, ``R_t`` (3, 3), ``axis_t``
-    (3,); ``failed`` (4,): the last cell that failed its check in the order the cells are
-    met in a search that checks each when met (column, cost, order met, its code: see
+    """Check the goal cells set aside (rows of ``pending``: column, row, total cost, angle,
+    the order met; in the order met) that cost less than ``best`` and at most ``limit``,
+    cheapest first, in the order they were met among equal costs, until one checks out:
+    it is the best of them, as it would have been had each been checked when met. The
+    arguments after ``row0`` are those of :func:`rolling_feasible` and
+    :func:`_release_code`, and scratch: ``scratch`` (twice the rows of ``pending``,) int,
+    whose first ``n_heap`` entries are the heap of the cells set aside (cheapest on top:
+    :func:`_heap_push`), then room for an order; ``M_t``, ``R_t`` (3, 3), ``axis_t`` (3,);
+    ``failed`` (4,): the last cell that failed its check in the order the cells are met
+    in a search that checks each when met (column, cost, order met, its code: see
     :func:`_note_failure`). Compiled without numba's runtime, as its callers and callees
     are: it makes no array.
 
-    The cells left (not checked, cheaper than ``best``: more than ``limit``) are moved
-    to the front of ``pending``, in their order.
-
-    Returns (best, j, r, goal_psi, n_left, least): j = -1 when none beat ``best``; with a
+    Returns (best, j, r, goal_psi, n_heap, least): j = -1 when none beat ``best``; with a
     goal set, ``R_goal`` (3, 3) is then overwritten with the placement turned to the
-    path's yaw; the count of cells left and the least cost among them (inf: none).
-    (Only numbers are returned.)
+    path's yaw; the cells left on the heap (none once one checks out: the others cost as
+    much or more) and the least cost among them (inf: none). (Only numbers are returned.)
     """
     col = -1
     angle_t = 0.0
     n_t = 1
-    for p in range(n_pending):
-        done[p] = False
+    room = pending.shape[0]
+    heap = scratch[:room]
+    order = scratch[room:]  # the candidates left, by column, once sorted
+    tried = 0
+    n_order = -1  # not sorted yet
+    at = 0
+    win = -1  # the best candidate that checked out, once checked by column
     while True:
-        # The next candidate in the order of a stable sort by cost, found by a scan: a
-        # settle usually ends at its first or second candidate, so no sort of them all.
+        # The candidates cheapest first (the first that checks out is the best), from the
+        # heap: a settle usually ends at its first or second. With a goal set, after a
+        # few that failed (a search with no path may set thousands aside, all failing),
+        # those left are checked column by column instead, each column cheapest first,
+        # skipping any that cannot beat the best found: the same best, and one stage-2
+        # roll per column (in order of cost a column's roll would be made again for nearly
+        # every candidate; a single goal has one candidate per column).
         q = -1
-        total = best
-        for p in range(n_pending):
-            if not done[p] and pending[p, 2] < total:
-                total = pending[p, 2]
-                q = p
-        if q < 0 or total > limit:  # none left below best, or none due yet
-            break
-        done[q] = True
+        if tried < _SCANS or not goal_set:
+            if n_heap == 0:
+                break
+            if pending[heap[0], 2] >= best:  # none left below best
+                n_heap = 0
+                break
+            if pending[heap[0], 2] > limit:  # none due yet
+                break
+            q, n_heap = _heap_pop(heap, n_heap, pending)
+        else:
+            if n_order < 0:
+                n_order = 0
+                while n_heap > 0 and pending[heap[0], 2] < best and pending[heap[0], 2] <= limit:
+                    order[n_order], n_heap = _heap_pop(heap, n_heap, pending)
+                    n_order += 1
+                if n_heap > 0 and pending[heap[0], 2] >= best:
+                    n_heap = 0
+                _sort_by_column(order, n_order, pending)
+            while at < n_order:
+                p = order[at]
+                at += 1
+                if win < 0 or _cheaper(p, win, pending):
+                    q = p
+                    break
+            if q < 0:
+                break
+        tried += 1
         j = int(pending[q, 0])
-        r = int(pending[q, 1])
         if not goal_set:
             code, _ = rolling_feasible(
                 R_col[j], R_f, F_f, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance,
                 z_min, z_max, step, rows_t, heights, known, M_t, axis_t,
             )  # fmt: skip
-            if code == 0:
-                return total, j, r, pending[q, 3], 0, _INF
+        else:
+            if j != col:  # the column's roll, as the sweep made it
+                col = j
+                angle_t = _roll_to_yaw(R_f, R_col[j], M_t, R_t, axis_t)  # as yaw_towards, relative_axis_angle
+                n_t = max(1, int(math.ceil(angle_t / step - 1e-9)))
+                known[0] = 0
+                known[1] = 0
+            code = _release_code(
+                R_col[j], axis_t, angle_t, n_t, pending[q, 3], x_obj, ref, side, F, hull, adj_ptr, adj_idx,
+                center, rows_t, heights, known, a_t, b_t, corners, cos_tilt, clearance, z_min, z_max,
+                hausdorff,
+            )  # fmt: skip
+        if code != 0:
             _note_failure(failed, pending, q, code)
             continue
-        if j != col:  # the column's roll, as the sweep made it
-            col = j
-            angle_t = _roll_to_yaw(R_f, R_col[j], M_t, R_t, axis_t)  # as yaw_towards, relative_axis_angle
-            n_t = max(1, int(math.ceil(angle_t / step - 1e-9)))
-            known[0] = 0
-            known[1] = 0
-        code = _release_code(
-            R_col[j], axis_t, angle_t, n_t, pending[q, 3], x_obj, ref, side, F, hull, adj_ptr, adj_idx,
-            center, rows_t, heights, known, a_t, b_t, corners, cos_tilt, clearance, z_min, z_max, hausdorff,
-        )  # fmt: skip
-        if code == 0:
+        if goal_set:
             for u in range(3):  # R_goal[:, :] = R_t (a slice's copy needs the runtime)
                 for w in range(3):
                     R_goal[u, w] = R_t[u, w]
-            return total, j, r, float(r - row0), 0, _INF
-        _note_failure(failed, pending, q, code)
-    n_left = 0
-    least = _INF
-    for p in range(n_pending):
-        if not done[p] and pending[p, 2] < best:
-            if n_left != p:
-                for u in range(pending.shape[1]):
-                    pending[n_left, u] = pending[p, u]
-            least = min(least, pending[p, 2])
-            n_left += 1
-    return best, -1, -1, 0.0, n_left, least
+        win = q
+        if n_order < 0:  # found cheapest first: the best
+            break
+    if win >= 0:
+        r = int(pending[win, 1])
+        psi = float(r - row0) if goal_set else pending[win, 3]
+        return pending[win, 2], int(pending[win, 0]), r, psi, 0, _INF
+    return best, -1, -1, 0.0, n_heap, pending[heap[0], 2] if n_heap > 0 else _INF
+
+
+@njit(cache=True, inline="always")
+def _heap_push(heap, n, row, pending):
+    """Put row ``row`` of ``pending`` on the heap ``heap[:n]`` (cheapest on top: by cost,
+    then row, :func:`_cheaper`); returns its new size."""
+    i = n
+    heap[i] = row
+    while i > 0:
+        parent = (i - 1) // 2
+        if not _cheaper(heap[i], heap[parent], pending):
+            break
+        heap[i], heap[parent] = heap[parent], heap[i]
+        i = parent
+    return n + 1
+
+
+@njit(cache=True, inline="always")
+def _heap_pop(heap, n, pending):
+    """Take the top of the heap ``heap[:n]`` (see :func:`_heap_push`): ``(row, new size)``."""
+    top = heap[0]
+    n -= 1
+    heap[0] = heap[n]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= n:
+            break
+        if c + 1 < n and _cheaper(heap[c + 1], heap[c], pending):
+            c += 1
+        if not _cheaper(heap[c], heap[i], pending):
+            break
+        heap[i], heap[c] = heap[c], heap[i]
+        i = c
+    return top, n
+
+
+@_njit_no_runtime
+def _sort_by_column(order, n, pending):
+    """Sort ``order[:n]`` (rows of ``pending``) by column, cost, then row, in place: a heap
+    sort (no array made; the rows are distinct, so the order is total)."""
+    for start in range(n // 2 - 1, -1, -1):
+        _sift_down_by_column(order, start, n, pending)
+    for end in range(n - 1, 0, -1):
+        order[0], order[end] = order[end], order[0]
+        _sift_down_by_column(order, 0, end, pending)
+
+
+@njit(cache=True, inline="always")
+def _cheaper(a, b, pending):
+    """Whether goal cell ``pending[a]`` comes before ``pending[b]`` cheapest first: by
+    cost, then the order met (its row)."""
+    ca, cb = pending[a, 2], pending[b, 2]
+    return ca < cb or (ca == cb and a < b)
+
+
+@njit(cache=True, inline="always")
+def _column_before(a, b, pending):
+    """Whether ``pending[a]`` comes before ``pending[b]`` column by column: by column,
+    then cheapest first."""
+    ja, jb = pending[a, 0], pending[b, 0]
+    return ja < jb or (ja == jb and _cheaper(a, b, pending))
+
+
+@_njit_no_runtime
+def _sift_down_by_column(order, root, n, pending):
+    """The heap step of :func:`_sort_by_column` (a max-heap of ``order[:n]``)."""
+    while True:
+        child = 2 * root + 1
+        if child >= n:
+            return
+        if child + 1 < n and _column_before(order[child], order[child + 1], pending):
+            child += 1
+        if _column_before(order[root], order[child], pending):
+            order[root], order[child] = order[child], order[root]
+            root = child
+        else:
+            return
 
 
 @njit(cache=True, inline="always")
@@ -828,9 +932,9 @@ def _note_failure(failed, pending, q, code):
 
 @_njit_no_runtime
 def _settle_full(
-    pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
-    adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F,
-    rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t, failed,
+    pending, n_heap, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known, step, row0,
+    hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side,
+    F, rows_t, heights, a_t, b_t, settle_t, M_t, R_t, axis_t, failed,
 ):  # fmt: skip
     """:func:`_settle` of a full ``pending``, at any cost (a safety net: its room is more
     than a sweep usually sets aside). The path is the same as had they been settled later
@@ -838,9 +942,9 @@ def _settle_full(
     among equal costs the first met still wins; only more cells may be checked. None is
     left."""
     b, jj, rr, psi, _, _ = _settle(
-        pending, pending.shape[0], best, _INF, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
+        pending, n_heap, best, _INF, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
         adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F,
-        rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t, failed,
+        rows_t, heights, a_t, b_t, settle_t, M_t, R_t, axis_t, failed,
     )  # fmt: skip
     if jj >= 0:
         return b, jj, rr, psi
@@ -1012,11 +1116,12 @@ def grid_search(cells, geom, lim, start):
     rows_t = np.empty((m_t, 3))
     heights = np.empty(m_t)
     known = np.zeros(3, dtype=np.int64)
-    # The goal cells set aside (column, row, cost, angle, order met) until no later column
-    # can hold a cheaper one (see _sweep_columns): most are settled within a few columns
-    # (were it full, settling then gives the same path: see _settle_full).
+    # The goal cells set aside (column, row, cost, angle, order met), in the order met,
+    # until no later column can hold a cheaper one (see _sweep_columns): most are settled
+    # within a few columns (were it full, settling then gives the same path: see
+    # _settle_full). settle_t: the heap of those not settled yet, then _settle's scratch.
     pending = np.empty(((33 * nr + 16) if goal_set else J1 + 1, 5))
-    done_t = np.empty(pending.shape[0], dtype=np.bool_)  # _settle's scratch
+    settle_t = np.empty(2 * pending.shape[0], dtype=np.int64)
     failed = np.array([-1.0, 0.0, 0.0, 0.0])  # the last goal cell that failed (_note_failure)
     # The roll of a goal set's column (and scratch of the stage-2 checks).
     R_t = np.eye(3)
@@ -1029,7 +1134,7 @@ def grid_search(cells, geom, lim, start):
     best, j_goal, r_goal, goal_psi, reached, code2, last = _sweep_columns(
         (
             F, F_f, J1, M_t, R_col, R_f, R_goal, R_s, R_t, a_t, adj_idx, adj_ptr, axis_t, b_t, band, base,
-            basic, best, c, center, clearance, col_h, com, com_margin, corners, cos_tilt, d, delta, done_t,
+            basic, best, c, center, clearance, col_h, com, com_margin, corners, cos_tilt, d, delta, settle_t,
             dz_plane, edges, exact_goal, failed, feasible, filled, free2, goal2, goal_cells, goal_set,
             grasp_margin, gravity_ok, hausdorff, heights, hull, k0, known, lever_margin, low_off, max_force,
             max_swing, max_turn, n_axis, nr, pending, phi0, plane_x, plane_y, post, pre, pre_basic, pre_h,
@@ -1118,7 +1223,7 @@ def _sweep_columns(state):
     Returns ``(best, j_goal, r_goal, goal_psi, reached, stage2_code, last)``."""
     (
         F, F_f, J1, M_t, R_col, R_f, R_goal, R_s, R_t, a_t, adj_idx, adj_ptr, axis_t, b_t, band, base,
-        basic, best, c, center, clearance, col_h, com, com_margin, corners, cos_tilt, d, delta, done_t,
+        basic, best, c, center, clearance, col_h, com, com_margin, corners, cos_tilt, d, delta, settle_t,
         dz_plane, edges, exact_goal, failed, feasible, filled, free2, goal2, goal_cells, goal_set,
         grasp_margin, gravity_ok, hausdorff, heights, hull, k0, known, lever_margin, low_off, max_force,
         max_swing, max_turn, n_axis, nr, pending, phi0, plane_x, plane_y, post, pre, pre_basic, pre_h,
@@ -1130,19 +1235,22 @@ def _sweep_columns(state):
     goal_psi = 0.0
     reached = 0
     last = -1  # the last column with a reachable cell
-    n_pending = 0
+    n_pending = 0  # rows of pending written (in the order met)
+    n_heap = 0  # of them, on the heap of those not yet settled (settle_t[:n_heap])
     least = _INF  # the least cost set aside
     lb = 0.0  # every path through a later column costs at least this
     for j in range(J1):
         if least <= lb:  # no later column can beat the cheapest cell set aside: settle
-            b, jj, rr, psi, n_pending, least = _settle(
-                pending, n_pending, best, lb, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
+            b, jj, rr, psi, n_heap, least = _settle(
+                pending, n_heap, best, lb, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
                 adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref,
-                side, F, rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t, failed,
+                side, F, rows_t, heights, a_t, b_t, settle_t, M_t, R_t, axis_t, failed,
             )  # fmt: skip
             if jj >= 0:
                 best, j_goal, r_goal, goal_psi = b, jj, rr, psi
                 break  # it costs at most lb: no later path beats it
+            if n_heap == 0:
+                n_pending = 0  # every row settled: written anew
         # stable[j] (the grid's pivot columns): the height error turns the object by at
         # most max_swing here, every column it may turn into is stable (basic), and
         # the run of such columns from j on reaches one where the error is within
@@ -1212,11 +1320,13 @@ def _sweep_columns(state):
                 continue
             if n_pending == pending.shape[0]:
                 best, j_goal, r_goal, goal_psi = _settle_full(
-                    pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known, step,
-                    row0, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min,
-                    z_max, x_obj, ref, side, F, rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t, failed,
+                    pending, n_heap, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known,
+                    step, row0, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance,
+                    z_min, z_max, x_obj, ref, side, F, rows_t, heights, a_t, b_t, settle_t, M_t, R_t, axis_t,
+                    failed,
                 )  # fmt: skip
                 n_pending = 0
+                n_heap = 0
                 least = _INF
                 if total0 + roll0 >= best:
                     continue
@@ -1227,6 +1337,7 @@ def _sweep_columns(state):
             pending[n_pending, 3] = g
             pending[n_pending, 4] = reached
             reached += 1
+            n_heap = _heap_push(settle_t, n_heap, n_pending, pending)
             n_pending += 1
             least = min(least, cost)
             continue
@@ -1251,12 +1362,13 @@ def _sweep_columns(state):
                 if pivot_end_ok or ((j == 0 or not stable[j - 1]) and pre[j, i] == c[i]):
                     if n_pending == pending.shape[0]:
                         best, j_goal, r_goal, goal_psi = _settle_full(
-                            pending, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f, F_f, known,
-                            step, row0, hull, adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt,
-                            clearance, z_min, z_max, x_obj, ref, side, F, rows_t, heights, a_t, b_t, done_t,
-                            M_t, R_t, axis_t, failed,
+                            pending, n_heap, best, j_goal, r_goal, goal_psi, R_goal, goal_set, R_col, R_f,
+                            F_f, known, step, row0, hull, adj_ptr, adj_idx, hausdorff, corners, center,
+                            cos_tilt, clearance, z_min, z_max, x_obj, ref, side, F, rows_t, heights, a_t, b_t,
+                            settle_t, M_t, R_t, axis_t, failed,
                         )  # fmt: skip
                         n_pending = 0
+                        n_heap = 0
                         least = _INF
                         if c[i] + roll_t >= best:
                             continue
@@ -1267,13 +1379,14 @@ def _sweep_columns(state):
                     pending[n_pending, 3] = theta0 + (i - row0) - d * j
                     pending[n_pending, 4] = reached
                     reached += 1
+                    n_heap = _heap_push(settle_t, n_heap, n_pending, pending)
                     n_pending += 1
                     least = min(least, cost)
-    if n_pending > 0:  # the cells set aside: the best of them
-        b, jj, rr, psi, n_pending, least = _settle(
-            pending, n_pending, best, _INF, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
+    if n_heap > 0:  # the cells set aside: the best of them
+        b, jj, rr, psi, n_heap, least = _settle(
+            pending, n_heap, best, _INF, R_goal, goal_set, R_col, R_f, F_f, known, step, row0, hull,
             adj_ptr, adj_idx, hausdorff, corners, center, cos_tilt, clearance, z_min, z_max, x_obj, ref, side,
-            F, rows_t, heights, a_t, b_t, done_t, M_t, R_t, axis_t, failed,
+            F, rows_t, heights, a_t, b_t, settle_t, M_t, R_t, axis_t, failed,
         )  # fmt: skip
         if jj >= 0:
             best, j_goal, r_goal, goal_psi = b, jj, rr, psi
