@@ -1134,11 +1134,11 @@ def grid_search(cells, geom, lim, start):
     best, j_goal, r_goal, goal_psi, reached, code2, last = _sweep_columns(
         (
             F, F_f, J1, M_t, R_col, R_f, R_goal, R_s, R_t, a_t, adj_idx, adj_ptr, axis_t, b_t, band, base,
-            basic, best, c, center, clearance, col_h, com, com_margin, corners, cos_tilt, d, delta, settle_t,
-            dz_plane, edges, exact_goal, failed, feasible, filled, free2, goal2, goal_cells, goal_set,
-            grasp_margin, gravity_ok, hausdorff, heights, hull, k0, known, lever_margin, low_off, max_force,
-            max_swing, max_turn, n_axis, nr, pending, phi0, plane_x, plane_y, post, pre, pre_basic, pre_h,
-            pre_tneed, ref, rho, robust, row0, row_lo, rows_t, side, sstate, stable, step, theta0, tie, tneed,
+            basic, best, c, center, clearance, col_h, com, com_margin, corners, cos_tilt, d, delta, dz_plane,
+            edges, exact_goal, failed, feasible, filled, free2, goal2, goal_cells, goal_set, grasp_margin,
+            gravity_ok, hausdorff, heights, hull, k0, known, lever_margin, low_off, max_force, max_swing,
+            max_turn, n_axis, nr, pending, phi0, plane_x, plane_y, post, pre, pre_basic, pre_h, pre_tneed,
+            ref, rho, robust, row0, row_lo, rows_t, settle_t, side, sstate, stable, step, theta0, tie, tneed,
             x_obj, xs, ys, z_max, z_min, zs,
         ),
     )  # fmt: skip
@@ -1222,13 +1222,13 @@ def _sweep_columns(state):
 
     Returns ``(best, j_goal, r_goal, goal_psi, reached, stage2_code, last)``."""
     (
-        F, F_f, J1, M_t, R_col, R_f, R_goal, R_s, R_t, a_t, adj_idx, adj_ptr, axis_t, b_t, band, base,
-        basic, best, c, center, clearance, col_h, com, com_margin, corners, cos_tilt, d, delta, settle_t,
-        dz_plane, edges, exact_goal, failed, feasible, filled, free2, goal2, goal_cells, goal_set,
-        grasp_margin, gravity_ok, hausdorff, heights, hull, k0, known, lever_margin, low_off, max_force,
-        max_swing, max_turn, n_axis, nr, pending, phi0, plane_x, plane_y, post, pre, pre_basic, pre_h,
-        pre_tneed, ref, rho, robust, row0, row_lo, rows_t, side, sstate, stable, step, theta0, tie, tneed,
-        x_obj, xs, ys, z_max, z_min, zs,
+        F, F_f, J1, M_t, R_col, R_f, R_goal, R_s, R_t, a_t, adj_idx, adj_ptr, axis_t, b_t, band, base, basic,
+        best, c, center, clearance, col_h, com, com_margin, corners, cos_tilt, d, delta, dz_plane, edges,
+        exact_goal, failed, feasible, filled, free2, goal2, goal_cells, goal_set, grasp_margin, gravity_ok,
+        hausdorff, heights, hull, k0, known, lever_margin, low_off, max_force, max_swing, max_turn, n_axis,
+        nr, pending, phi0, plane_x, plane_y, post, pre, pre_basic, pre_h, pre_tneed, ref, rho, robust, row0,
+        row_lo, rows_t, settle_t, side, sstate, stable, step, theta0, tie, tneed, x_obj, xs, ys, z_max, z_min,
+        zs,
     ) = state  # fmt: skip
     j_goal = -1
     r_goal = -1
