@@ -1631,7 +1631,7 @@ def path_motion(j, i, d, pre, post, feasible, stable, i0, goal_psi, n_axis, R_s,
 
 
 @njit(cache=True)
-def _first_direction(geom, lim, start, goal_set):
+def _first_direction(geom, goal_set):
     """The direction of object rotation searched first: the one that turns the object
     sooner to where stage 2's roll is least (see :func:`_roll_cosine`)."""
     n_axis, R_s, R_f = geom[8], geom[11], geom[12]
@@ -1679,7 +1679,7 @@ def search_both(sources, band, low_off, free_table, goal_lookup, goal_set, J1, g
     reached = 0
     codes = np.zeros(2, dtype=np.int64)  # the last stage-2 failure code, by direction
     any_stable = False
-    first = _first_direction(geom, lim, start, goal_set)
+    first = _first_direction(geom, goal_set)
     for d in (first, -first):
         if best_cost == 0.0 and best_d == 1:  # nothing beats a path without gripper rotation
             break
