@@ -422,3 +422,59 @@ def test_placement_edges_are_the_pairs_sharing_grasps_easiest_first(box_model, s
         assert {e: [gf.index for gf in gfs] for e, gfs in got.items()} == want
         assert all(not gf.key.endswith("r") for gfs in got.values() for gf in gfs)
     assert len(ctx.placement_edges(90.0, same_angle)) > 0  # the test is not empty
+
+
+def test_the_compiled_edge_places_what_plan_pivoting_and_place_on_table_give(box_model):
+    # RegraspSearch plans a pivoting edge in one compiled call (_pivotedge.pivot_edge): for
+    # every placement edge of the box and its shared grasps, from the placement turned
+    # to a yaw and shifted (and from the workspace centre), to the other placement and to
+    # a single goal pose, it gives the reason or the positions of plan_pivoting followed
+    # by place_on_table.
+    from pivotplan.geometry.rotations import matrix_from_axis_angle
+    from pivotplan.planning.cartesian import place_on_table
+    from pivotplan.planning.pivoting import plan_pivoting
+    from pivotplan.planning.planner import PlanningContext
+    from pivotplan.planning.regrasp_search import EndPose, RegraspSearch, Segment, _EdgeStart
+
+    ctx = PlanningContext(box_model)
+    lim = ctx.limits(60.0)
+    R0 = ctx.placement_rotation(0)
+    end = EndPose(R0, R0 @ ctx.grasp_frame(0).rotation_at(0.0), ctx.grasp_frame(0), 0.0)
+    search = RegraspSearch(ctx, "pivoting", lim, end, end)
+    kinds: dict[str, int] = {}
+    for (a, b), grasps in ctx.placement_edges(60.0, False).items():
+        R_a = matrix_from_axis_angle(np.array([0.0, 0.0, 1.0]), 0.4 + a) @ ctx.placement_rotation(a)
+        for gf in grasps[:3]:
+            for t_xy in (None, np.array([0.013, -0.021])):
+                st = _EdgeStart(R_a, t_xy)
+                pairs = search._edge_pairs(a, b, gf, st)
+                usable = ctx.usable_angles(gf, a, lim.tilt)
+                if usable is not None:  # a single goal: the goal placement at a gripper angle
+                    G_g = ctx.placement_rotation(b) @ gf.rotation_deg(int(np.argmin(ctx.usable_tilt(gf, b))))
+                    pairs.append((pairs[0][0], ctx.placement_rotation(b), G_g, usable[0], None, None))
+                for G_s, R_g, G_g, start_table, goal_table, columns in pairs:
+                    got = search._pivot(gf, st, G_s, R_g, G_g, start_table, goal_table, columns)
+                    res = plan_pivoting(
+                        ctx, gf, R_a, G_s, R_g, G_g, lim,
+                        start_table=start_table, goal_table=goal_table, start_columns=columns,
+                    )  # fmt: skip
+                    if res.motion is None:
+                        assert got == res.reason
+                        kinds["no motion"] = kinds.get("no motion", 0) + 1
+                        continue
+                    m = res.motion
+                    xy = ctx.workspace_centre_xy if t_xy is None else (m.R_obj[0] @ gf.center)[:2] + t_xy
+                    placed = place_on_table(ctx, gf, m.R_obj, m.pivot, xy, lim)
+                    if placed.reason is not None:
+                        assert got == placed.reason
+                        kinds["off the workspace"] = kinds.get("off the workspace", 0) + 1
+                        continue
+                    assert isinstance(got, Segment)
+                    assert np.array_equal(got.R_obj, m.R_obj) and np.array_equal(got.R_grp, m.R_grp)
+                    assert np.array_equal(got.mode_codes, m.mode_codes)
+                    assert np.allclose(got.obj_pos, placed.object_pos, rtol=0.0, atol=1e-15)
+                    assert np.allclose(got.grp_pos, placed.gripper_pos, rtol=0.0, atol=1e-15)
+                    kinds["placed"] = kinds.get("placed", 0) + 1
+    # 156 placed, 20 off the workspace, 4 without a motion when written
+    assert kinds.get("placed", 0) >= 50, kinds
+    assert kinds.get("no motion", 0) and kinds.get("off the workspace", 0), kinds

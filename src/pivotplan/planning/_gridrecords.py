@@ -117,6 +117,7 @@ def _compile() -> None:
     """Call every kernel the planner calls from Python once, on tiny inputs of its
     argument types (the kernels they call are compiled with them)."""
     from ._gridsearch import end_poses, pivot_search, start_columns, yaw_towards
+    from ._pivotedge import pivot_edge
     from ._positions import held_motion, plan_arrays, quaternions_from_matrices, table_positions
 
     eye = np.eye(3)
@@ -141,4 +142,12 @@ def _compile() -> None:
         two, np.ones(2, dtype=bool), np.zeros((1, 3)), 0.0, none, none, v3, v3, np.zeros((2, 3)),
         np.zeros((1, 2), dtype=np.int64), (none, none, none), 0.0, True, 0.0, 0.5, 0.5, 0.25, np.zeros(2),
         0.1, np.zeros(2), -np.ones(3), np.ones(3),
+    )  # fmt: skip
+    table = (
+        np.zeros((1, 3)), 0.0, none, none, np.zeros((2, 3)), np.zeros((1, 2), dtype=np.int64),
+        (none, none, none), np.zeros(2), 0.1, -np.ones(3), np.ones(3),
+    )  # fmt: skip
+    pivot_edge(
+        grasp, obj, eye, eye, eye, eye, (no_table, no_table), limits, 2, 0.1, 1e-9, no_columns, table,
+        (0.0, True, 0.0, 0.5, 0.5), 0.25, np.zeros(0),
     )  # fmt: skip

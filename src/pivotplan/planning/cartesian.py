@@ -20,7 +20,7 @@ import numpy as np
 # friction or contact would make it one.
 SLIDE_MIN_RATIO = 0.25
 
-__all__ = ["Placed", "place_carry", "place_on_table", "table_object"]
+__all__ = ["SLIDE_MIN_RATIO", "Placed", "left_workspace", "place_carry", "place_on_table", "table_object"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,13 +98,17 @@ def place_on_table(
         ws_max,
     )
     if out >= 0:
-        return Placed(
-            None,
-            None,
-            f"Cartesian planning: the gripper leaves the workspace box at step {out} "
-            f"(at {np.round(gripper[out], 4).tolist()})",
-        )
+        return Placed(None, None, left_workspace(out, gripper))
     return Placed(t, gripper)
+
+
+def left_workspace(out: int, gripper: np.ndarray) -> str:
+    """Why a held segment cannot be placed: its gripper positions ``(n, 3)`` leave the
+    workspace box at state ``out`` first."""
+    return (
+        f"Cartesian planning: the gripper leaves the workspace box at step {out} "
+        f"(at {np.round(gripper[out], 4).tolist()})"
+    )
 
 
 @functools.cache

@@ -14,7 +14,7 @@ from ..plans.modes import MODES
 from ._gridsearch import pivot_search  # compiled
 from .onegrasp import GraspFrame, Limits, Motion, OneGraspResult
 
-__all__ = ["exact_goal_reached", "plan_pivoting"]
+__all__ = ["exact_goal_reached", "failure", "plan_pivoting", "search_args"]
 
 _DEG = np.pi / 180.0
 #: A start angle's fraction of a degree this far from 1e-6 and from 1 - 1e-6 reads the
@@ -65,30 +65,42 @@ def plan_pivoting(
     -------
     OneGraspResult
     """
-    # The grasp axis in the world, its pivot plane (mechanics.pivot_plane) and the
-    # relative angles (GraspFrame.angle) are made by the kernel.
     code, R_obj, R_grp, rolls, rotation, reached, code2, any_stable, gravity_ok, theta_s, theta_f = (
-        pivot_search(
-            gf.kernel_grasp,
-            ctx.kernel_object,
-            _matrix(R_s),
-            _matrix(G_s),
-            _matrix(R_f),
-            _NONE if goal_table is not None or G_f is None else _matrix(G_f),
-            (_table(start_table), _table(goal_table)),
-            lim.kernel_limits,
-            int(lim.max_turn_deg),
-            _DEG,
-            _CLEAR_OF_EDGES,
-            _NO_COLUMNS if start_columns is None else start_columns,
-        )
+        pivot_search(*search_args(ctx, gf, R_s, G_s, R_f, G_f, lim, start_table, goal_table, start_columns))
     )
     if code == 0:
         # rolls as bytes are the modes' codes: 0 pivot, 1 roll
         motion = Motion(R_obj, R_grp, rolls.view(np.uint8), ~rolls)
         return OneGraspResult(motion, gripper_rotation_deg=float(rotation))
+    return failure(code, reached, code2, any_stable, gravity_ok, theta_f - theta_s, goal_table)
+
+
+def search_args(ctx, gf, R_s, G_s, R_f, G_f, lim, start_table, goal_table, start_columns) -> tuple:
+    """:func:`plan_pivoting`'s arguments as ``_gridsearch.pivot_search`` takes them (the
+    grasp axis in the world, its pivot plane and the relative angles are made by the
+    kernel)."""
+    return (
+        gf.kernel_grasp,
+        ctx.kernel_object,
+        _matrix(R_s),
+        _matrix(G_s),
+        _matrix(R_f),
+        _NONE if goal_table is not None or G_f is None else _matrix(G_f),
+        (_table(start_table), _table(goal_table)),
+        lim.kernel_limits,
+        int(lim.max_turn_deg),
+        _DEG,
+        _CLEAR_OF_EDGES,
+        _NO_COLUMNS if start_columns is None else start_columns,
+    )
+
+
+def failure(code: int, reached: int, code2: int, any_stable, gravity_ok, delta: float, goal_table):
+    """The :class:`OneGraspResult` of a grid search that gives no motion (``code`` of
+    ``_gridsearch.pivot_search``, not 0), with the reason and the failing level;
+    ``delta``: final minus start relative angle, degrees."""
     if code == 6:
-        return _no_path(reached, code2, any_stable, gravity_ok, theta_f - theta_s, goal_table)
+        return _no_path(reached, code2, any_stable, gravity_ok, delta, goal_table)
     if code in _REFUSALS:
         return OneGraspResult(None, _REFUSALS[code], "middle" if code == 5 else "start")
     raise RuntimeError(

@@ -12,22 +12,23 @@ from __future__ import annotations
 
 import itertools
 from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..plans.modes import MODES
-from ._gridsearch import yaw_towards
-from .cartesian import place_carry, place_on_table
+from ._gridsearch import yaw_towards  # compiled
+from ._pivotedge import pivot_edge  # compiled
+from .cartesian import SLIDE_MIN_RATIO, left_workspace, place_carry
 from .onegrasp import GraspFrame, Limits, OneGraspResult
 from .pick_and_place import plan_pick_and_place
-from .pivoting import plan_pivoting
+from .pivoting import failure, search_args
 
 __all__ = ["EndPose", "RegraspSearch", "Segment", "neighbours", "shortest_path"]
 
 _DEG = np.pi / 180.0
-_PIVOT = MODES.index("pivot")  # the mode's code in a Motion
+_NO_XY = np.zeros(0)  # pivot_edge: the gripper starts over the workspace centre
+assert MODES[:2] == ("pivot", "roll")  # pivot_edge's rolls as bytes are their codes
 
 
 @dataclass(frozen=True)
@@ -137,10 +138,6 @@ class RegraspSearch:
     def __init__(self, ctx, planner: str, lim: Limits, initial: EndPose, final: EndPose):
         self.ctx, self.model, self.planner, self.lim = ctx, ctx.model, planner, lim
         self.initial, self.final = initial, final
-        # Only plan_pivoting takes start_table/goal_table (given only when planning pivots).
-        self.one_grasp: Callable[..., OneGraspResult] = (
-            plan_pivoting if planner == "pivoting" else plan_pick_and_place
-        )
         self.INIT = len(self.model.placements)
         self.FINAL = self.INIT + 1
         self.attempts = 0
@@ -232,67 +229,66 @@ class RegraspSearch:
             if self.exhausted:
                 return None
             self.attempts += 1
-            if start_table is None and goal_table is None:
-                res: OneGraspResult = self.one_grasp(self.ctx, gf, st.R_obj2world, G_s, R_g, G_g, self.lim)
+            seg: Segment | str
+            if self.planner == "pivoting":
+                seg = self._pivot(gf, st, G_s, R_g, G_g, start_table, goal_table, columns)
             else:
-                res = self.one_grasp(
-                    self.ctx,
-                    gf,
-                    st.R_obj2world,
-                    G_s,
-                    R_g,
-                    G_g,
-                    self.lim,
-                    start_table=start_table,
-                    goal_table=goal_table,
-                    start_columns=columns,
-                )
-            if res.motion is None:
-                self.last_reason = res.reason
-                continue
-            seg = self._place(gf, res, st)
+                res = plan_pick_and_place(self.ctx, gf, st.R_obj2world, G_s, R_g, G_g, self.lim)
+                seg = self._carry(gf, res, st) if res.motion is not None else str(res.reason)
             if isinstance(seg, str):
                 self.last_reason = seg
                 continue
             return seg
         return None
 
-    def _place(self, gf: GraspFrame, res: OneGraspResult, st: _EdgeStart) -> Segment | str:
-        """Put a one-grasp motion in the world (the top level); a reason when it cannot."""
-        ctx, lim, m = self.ctx, self.lim, res.motion
+    def _pivot(self, gf, st, G_s, R_g, G_g, start_table, goal_table, columns) -> Segment | str:
+        """The pivoting one-grasp plan of an edge (``pivoting.plan_pivoting``) put in the
+        world (``cartesian.place_on_table``), both in one compiled call; a reason when
+        there is none."""
+        ctx, lim = self.ctx, self.lim
+        args = search_args(ctx, gf, st.R_obj2world, G_s, R_g, G_g, lim, start_table, goal_table, columns)
+        t_xy = _NO_XY if st.t_xy is None else st.t_xy
+        placing: tuple = (ctx.table_object, lim.kernel_table, SLIDE_MIN_RATIO, t_xy)
+        found = pivot_edge(*args, *placing)
+        code, R_obj, R_grp, rolls, _, reached, code2, any_stable, gravity_ok, theta_s, theta_f = found[:11]
+        t, grp, out = found[11:]
+        if code != 0:
+            res = failure(code, reached, code2, any_stable, gravity_ok, theta_f - theta_s, goal_table)
+            assert res.reason is not None  # no motion: a reason
+            return res.reason
+        if out >= 0:
+            return left_workspace(out, grp)
+        if ctx.reach is not None:
+            why = ctx.reach.why_not(R_grp, grp, R_obj, t)
+            if why:
+                return why
+        return Segment(gf, R_obj, R_grp, t, grp, rolls.view(np.uint8))  # rolls as bytes: the modes' codes
+
+    def _carry(self, gf: GraspFrame, res: OneGraspResult, st: _EdgeStart) -> Segment | str:
+        """A pick-and-place motion put in the world (the top level); a reason when it cannot."""
+        ctx, m = self.ctx, res.motion
         assert m is not None  # _plan_edge skips the results without a motion
         if st.t_xy is None:
             start_xy = ctx.workspace_centre_xy
         else:
             start_xy = (m.R_obj[0] @ gf.center)[:2] + st.t_xy
-        if self.planner == "pick_and_place":
-            placed, idx = place_carry(
-                ctx,
-                gf,
-                m.R_obj,
-                m.R_grp,
-                start_xy,
-                workspace_min=ctx.workspace_min,
-                workspace_max=ctx.workspace_max,
-                lift_clearance=ctx.lift_clearance,
-                table_clearance=ctx.settings.table_clearance,
-            )
-            if placed.reason:
-                return placed.reason
-            assert placed.object_pos is not None and placed.gripper_pos is not None  # no reason: placed
-            if ctx.reach is not None:
-                why = ctx.reach.why_not(m.R_grp[idx], placed.gripper_pos, m.R_obj[idx], placed.object_pos)
-                if why:
-                    return why
-            obj_pos, grp_pos = placed.object_pos, placed.gripper_pos
-            return Segment(gf, m.R_obj[idx], m.R_grp[idx], obj_pos, grp_pos, m.mode_codes[idx], lifts=1)
-        pivot = m.mode_codes == _PIVOT if m.pivot is None else m.pivot
-        placed = place_on_table(ctx, gf, m.R_obj, pivot, start_xy, lim)
+        placed, idx = place_carry(
+            ctx,
+            gf,
+            m.R_obj,
+            m.R_grp,
+            start_xy,
+            workspace_min=ctx.workspace_min,
+            workspace_max=ctx.workspace_max,
+            lift_clearance=ctx.lift_clearance,
+            table_clearance=ctx.settings.table_clearance,
+        )
         if placed.reason:
             return placed.reason
         assert placed.object_pos is not None and placed.gripper_pos is not None  # no reason: placed
         if ctx.reach is not None:
-            why = ctx.reach.why_not(m.R_grp, placed.gripper_pos, m.R_obj, placed.object_pos)
+            why = ctx.reach.why_not(m.R_grp[idx], placed.gripper_pos, m.R_obj[idx], placed.object_pos)
             if why:
                 return why
-        return Segment(gf, m.R_obj, m.R_grp, placed.object_pos, placed.gripper_pos, m.mode_codes)
+        obj_pos, grp_pos = placed.object_pos, placed.gripper_pos
+        return Segment(gf, m.R_obj[idx], m.R_grp[idx], obj_pos, grp_pos, m.mode_codes[idx], lifts=1)
