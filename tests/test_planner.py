@@ -478,3 +478,118 @@ def test_the_compiled_edge_places_what_plan_pivoting_and_place_on_table_give(box
     # 156 placed, 20 off the workspace, 4 without a motion when written
     assert kinds.get("placed", 0) >= 50, kinds
     assert kinds.get("no motion", 0) and kinds.get("off the workspace", 0), kinds
+
+
+def _flipped(state):
+    """The same end held with its contacts swapped (p2 -> p1 is the gripper's x axis: the
+    gripper turned half a turn about its approach axis)."""
+    from pivotplan.geometry.rotations import matrix_from_quaternion
+
+    G = matrix_from_quaternion(state.gripper_quat_wxyz) @ np.diag([-1.0, -1.0, 1.0])
+    return GraspState(state.object_quat_wxyz, state.p2, state.p1, quaternion_from_matrix(G))
+
+
+def _same_plans_compiled_and_in_python(model, ctx, problems) -> set:
+    """Plan every problem with the compiled search (``compiled_search.plan_compiled``, which
+    planner.plan takes where it applies) and with the Python search (RegraspSearch): the
+    same statuses, reasons, stats, modes, grasps and poses. Returns the reasons seen."""
+    from pivotplan.planning import compiled_search
+
+    reasons = set()
+    for p in problems:
+        gf_i, gf_f = (ctx.match_grasp(s.p1, s.p2) for s in (p.initial, p.final))
+        assert compiled_search.applies(ctx, "pivoting", gf_i, gf_f)
+        fast = plan(model, p, "pivoting", context=ctx)
+        try:
+            compiled_search.applies, keep = (lambda *a: False), compiled_search.applies
+            slow = plan(model, p, "pivoting", context=ctx)
+        finally:
+            compiled_search.applies = keep
+        assert (fast.status, fast.reason) == (slow.status, slow.reason), p.id
+        assert fast.stats.keys() == slow.stats.keys()
+        for key in ("grasp_changes", "breaking_contacts", "gripper_rotation_deg", "gripper_translation"):
+            assert fast.stats[key] == slow.stats[key], (p.id, key)
+        assert list(fast.grasps) == list(slow.grasps)
+        reasons.add(fast.reason or "solved")
+        if not fast.solved:
+            assert fast.waypoints == slow.waypoints == ()
+            continue
+        assert fast.waypoints.modes == slow.waypoints.modes and fast.waypoints.grasps == slow.waypoints.grasps
+        for field in ("object_pos", "gripper_pos", "object_quat_wxyz", "gripper_quat_wxyz"):
+            a, b = getattr(fast.waypoints, field), getattr(slow.waypoints, field)
+            assert np.allclose(a, b, rtol=0.0, atol=1e-12), (p.id, field)
+    return reasons
+
+
+def _seen(reasons: set, *starts: str) -> bool:
+    return all(any(r.startswith(s) for r in reasons) for s in starts)
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [
+        {},
+        {"max_attempts": 3},  # the attempts run out
+        {"workspace_min": (-0.06, -0.06, 0.0), "workspace_max": (0.06, 0.06, 0.3)},  # tight box
+    ],
+)
+def test_the_compiled_search_plans_what_the_python_search_plans(box_model, settings):
+    # The 8 x 5 x 4 cm box in metres, sampled problems at three tilt limits, some with the
+    # final end held by its contacts swapped, some with an end over a tilt limit or its
+    # gripper turned into the box: the two searches give the same plans and reasons.
+    import dataclasses
+
+    from pivotplan.geometry.rotations import matrix_from_quaternion
+    from pivotplan.planning.planner import PlannerSettings, PlanningContext
+    from pivotplan.planning.sampling import sample_problems
+
+    ctx = PlanningContext(box_model, PlannerSettings(**settings))
+    problems = []
+    for tilt in (15.0, 40.0, 80.0):
+        rng = np.random.default_rng(int(tilt))
+        problems += sample_problems(box_model, 12, tilt_limit_deg=tilt, rng=rng)
+    problems += [dataclasses.replace(p, final=_flipped(p.final)) for p in problems[::3]]
+    for p in problems[:24]:
+        t_i, t_f = (
+            np.degrees(np.arccos(-matrix_from_quaternion(s.gripper_quat_wxyz)[2, 2]))
+            for s in (p.initial, p.final)
+        )
+        if abs(t_i - t_f) > 1.0:  # the end tilted more over a limit between the two
+            problems.append(dataclasses.replace(p, tilt_limit_deg=(t_i + t_f) / 2))
+        for end in ("initial", "final"):  # the gripper turned into the box
+            st = getattr(p, end)
+            gf = ctx.match_grasp(st.p1, st.p2)
+            if not gf.free.all():
+                k = int(np.flatnonzero(~gf.free)[0])
+                R = matrix_from_quaternion(st.object_quat_wxyz)
+                problems.append(
+                    dataclasses.replace(p, tilt_limit_deg=180.0, **{end: _state(box_model, R, gf.index, k)})
+                )
+    reasons = _same_plans_compiled_and_in_python(box_model, ctx, problems)
+    assert _seen(reasons, "solved", "the initial gripper orientation", "the final gripper orientation")
+    assert _seen(reasons, "the initial gripper collides", "the final gripper collides")
+    last = "; last one-grasp failure: "
+    if settings.get("max_attempts"):
+        assert _seen(reasons, "gave up after 3 one-grasp plans" + last)
+    else:
+        assert _seen(reasons, "regrasp graph: every chain of placements failed" + last)
+    if settings.get("workspace_min"):
+        assert any(last + "Cartesian planning: the gripper leaves the workspace box" in r for r in reasons)
+    else:
+        assert any(last + "reorienting stage" in r for r in reasons)
+
+
+@needs_dexnet
+def test_the_compiled_search_plans_what_the_python_search_plans_on_the_mug():
+    # The Dex-Net mug at the file's size (metres), 15 problems at each of three tilt
+    # limits: among them problems whose ends no chain of shared grasps joins.
+    from pivotplan.planning.planner import PlanningContext
+    from pivotplan.planning.sampling import sample_problems
+
+    model = pivotplan.prepare("dexnet:mug")
+    ctx = PlanningContext(model)
+    problems = []
+    for tilt in (10.0, 40.0, 80.0):
+        problems += sample_problems(model, 15, tilt_limit_deg=tilt, rng=np.random.default_rng(int(tilt)))
+    reasons = _same_plans_compiled_and_in_python(model, ctx, problems)
+    assert _seen(reasons, "solved", "regrasp graph: no chain of shared grasps", "regrasp graph: every chain")

@@ -118,6 +118,7 @@ def _compile() -> None:
     argument types (the kernels they call are compiled with them)."""
     from ._gridsearch import end_poses, pivot_search, start_columns, yaw_towards
     from ._pivotedge import pivot_edge
+    from ._pivotproblem import pivot_problem
     from ._positions import held_motion, plan_arrays, quaternions_from_matrices, table_positions
 
     eye = np.eye(3)
@@ -147,7 +148,28 @@ def _compile() -> None:
         np.zeros((1, 3)), 0.0, none, none, np.zeros((2, 3)), np.zeros((1, 2), dtype=np.int64),
         (none, none, none), np.zeros(2), 0.1, -np.ones(3), np.ones(3),
     )  # fmt: skip
+    kernel_table = (0.0, True, 0.0, 0.5, 0.5)
     pivot_edge(
         grasp, obj, eye, eye, eye, eye, (no_table, no_table), limits, 2, 0.1, 1e-9, no_columns, table,
-        (0.0, True, 0.0, 0.5, 0.5), 0.25, np.zeros(0),
+        kernel_table, 0.25, np.zeros(0),
     )  # fmt: skip
+    # One placement, one grasp (PlanningContext.compiled_tables, compiled_graph); the
+    # usable tilts read-only, as the context keeps them.
+    usable = np.zeros((1, 1, 360))
+    usable.flags.writeable = False
+    one = np.zeros((1, 1))
+    no_row = -np.ones((1, 1), dtype=np.int64)
+    grasps = (
+        v3[None],
+        v3[None],
+        v3[None],
+        np.zeros((1, 3)),
+        np.zeros((1, 1, 3)),
+        np.ones((1, 360), dtype=bool),
+    )
+    columns = (np.zeros((0, 360)), np.zeros((0, 360), dtype=bool), np.zeros((0, 360)))
+    tables = (usable, one, np.zeros((1, 1), dtype=np.int64), one, no_row, *columns, eye[None], v3[None])
+    graph = (np.zeros(2, dtype=np.int64), none, none, np.zeros(1, dtype=np.int64), none)
+    ends = (eye, eye, grasp, 0, True, eye, eye, grasp, 0, True, True)
+    search = (limits, kernel_table, 0.5, 2, 0.1, 1e-9, 0.25, 3, 0.1)
+    assert pivot_problem(ends, grasps, tables, graph, obj, table, search)[0] == 1  # the initial tilt

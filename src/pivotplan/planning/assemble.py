@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
 import numpy as np
 
@@ -10,13 +11,15 @@ from ..plans.modes import MODES
 from ..plans.planfile import Plan, PlanStatus, WaypointTable
 from ._positions import plan_arrays, quaternions_from_matrices  # compiled
 
-__all__ = ["build_plan"]
+__all__ = ["HeldMotion", "build_plan", "plan_file"]
 
 _MODE_NAMES = np.array(MODES, dtype=object)  # a mode's name by its code
 _FREE_PAIR = np.full(2, MODES.index("free"), dtype=np.uint8)  # the two free waypoints of a regrasp
 
 
 def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments, t0) -> Plan:
+    """The plan file of a search's held segments (``regrasp_search.Segment``; none when
+    it failed)."""
     grasps = {}
     codes: list[np.ndarray] = []  # the modes' codes (MODES), by piece
     runs: list[tuple[str | None, int]] = []  # the waypoints' grasps, as (name, count) runs
@@ -52,35 +55,88 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
         runs.append((seg.gf.key, m))
         n += m
         held_hi.append(n)
+    if not segments:
+        return plan_file(ctx, model, problem, planner, tilt_deg, status, reason, t0)
+    gripper_pos = np.concatenate(grp_pos)
+    rotations = np.concatenate(R_obj + R_grp)  # object, then gripper
+    rotation, translation = plan_arrays(
+        rotations,
+        gripper_pos,
+        np.array(held_lo, dtype=np.int64),
+        np.array(held_hi, dtype=np.int64),
+        np.array([bool(sg.lifts) for sg in segments]),
+        float(model.gripper.finger_length),
+    )
+    held = HeldMotion(
+        grasps,
+        runs,
+        np.concatenate(codes),
+        np.concatenate(obj_pos),
+        rotations,
+        gripper_pos,
+        rotation,
+        translation,
+        len(segments),
+        sum(sg.lifts for sg in segments),
+    )
+    return plan_file(ctx, model, problem, planner, tilt_deg, status, reason, t0, held)
+
+
+class HeldMotion(NamedTuple):
+    """A plan's waypoints as arrays (``n`` waypoints), and what its stats count.
+
+    Attributes
+    ----------
+    grasps : dict
+        Grasp name -> ``PlanGrasp``, in the order the plan first holds them.
+    runs : list of (str or None, int)
+        The waypoints' grasps as runs (None: free).
+    codes : (n,) uint8
+        The waypoints' modes (``MODES``).
+    object_pos, gripper_pos : (n, 3) float
+    rotations : (2n, 3, 3) float
+        Object-to-world rotations, then gripper-to-world ones.
+    rotation, translation : float
+        The held motion's gripper rotation (degrees) and translation (metres).
+    segments, lifts : int
+        Held segments, and times the object leaves the table.
+    """
+
+    grasps: dict
+    runs: list
+    codes: np.ndarray
+    object_pos: np.ndarray
+    rotations: np.ndarray
+    gripper_pos: np.ndarray
+    rotation: float
+    translation: float
+    segments: int
+    lifts: int
+
+
+def plan_file(
+    ctx, model, problem, planner, tilt_deg, status, reason, t0, held: HeldMotion | None = None
+) -> Plan:
+    """The :class:`Plan` of a problem: its waypoints (``held``; None: no motion), stats and
+    header; ``t0``: ``time.perf_counter()`` when planning began."""
     waypoints: WaypointTable | tuple = ()
-    rotation = translation = 0.0
-    if segments:
-        gripper_pos = np.concatenate(grp_pos)
-        rotations = np.concatenate(R_obj + R_grp)  # object, then gripper
-        rotation, translation = plan_arrays(
-            rotations,
-            gripper_pos,
-            np.array(held_lo, dtype=np.int64),
-            np.array(held_hi, dtype=np.int64),
-            np.array([bool(sg.lifts) for sg in segments]),
-            float(model.gripper.finger_length),
+    n_seg = held.segments if held is not None else 0
+    if held is not None and status is PlanStatus.SOLVED:  # names and quaternions made when first read
+        waypoints = WaypointTable.from_rotations(
+            held.codes,
+            _MODE_NAMES,
+            held.runs,
+            held.object_pos,
+            held.rotations,
+            held.gripper_pos,
+            quaternions_from_matrices,
         )
-        if status is PlanStatus.SOLVED:  # names and quaternions made when first read
-            waypoints = WaypointTable.from_rotations(
-                np.concatenate(codes),
-                _MODE_NAMES,
-                runs,
-                np.concatenate(obj_pos),
-                rotations,
-                gripper_pos,
-                quaternions_from_matrices,
-            )
     stats = {
         "planning_ms": round((time.perf_counter() - t0) * 1000.0, 3),
-        "grasp_changes": max(0, len(segments) - 1),
-        "breaking_contacts": max(0, len(segments) - 1) + sum(sg.lifts for sg in segments),
-        "gripper_rotation_deg": round(rotation, 3),
-        "gripper_translation": round(translation, 6),
+        "grasp_changes": max(0, n_seg - 1),
+        "breaking_contacts": max(0, n_seg - 1) + (held.lifts if held is not None else 0),
+        "gripper_rotation_deg": round(held.rotation, 3) if held is not None else 0.0,
+        "gripper_translation": round(held.translation, 6) if held is not None else 0.0,
     }
     object_info, settings = _header(ctx, model, tilt_deg)
     return Plan(
@@ -90,7 +146,7 @@ def build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments,
         problem=problem.to_dict(),
         object=dict(object_info),
         settings=dict(settings),
-        grasps=grasps,
+        grasps=held.grasps if held is not None else {},
         waypoints=waypoints,
         stats=stats,
     )

@@ -98,16 +98,16 @@ def place_on_table(
         ws_max,
     )
     if out >= 0:
-        return Placed(None, None, left_workspace(out, gripper))
+        return Placed(None, None, left_workspace(out, gripper[out]))
     return Placed(t, gripper)
 
 
-def left_workspace(out: int, gripper: np.ndarray) -> str:
-    """Why a held segment cannot be placed: its gripper positions ``(n, 3)`` leave the
-    workspace box at state ``out`` first."""
+def left_workspace(out: int, position: np.ndarray) -> str:
+    """Why a held segment cannot be placed: its gripper leaves the workspace box first at
+    state ``out``, at ``position`` (3,) (world frame, metres)."""
     return (
         f"Cartesian planning: the gripper leaves the workspace box at step {out} "
-        f"(at {np.round(gripper[out], 4).tolist()})"
+        f"(at {np.round(position, 4).tolist()})"
     )
 
 

@@ -110,6 +110,7 @@ class PlanningContext:
         self._edges: dict = {}
         self._neighbours: dict = {}
         self._components: dict = {}
+        self._compiled_graphs: dict = {}
         self._grasp_index: dict | None = None
         self._placement_R: list[np.ndarray] | None = None
         self._limits: dict[float, Limits] = {}
@@ -417,6 +418,63 @@ class PlanningContext:
                 edges[(a, b)] = [self.grasp_frame(g) for g in shared[order].tolist()]
             self._edges[key] = edges
         return self._edges[key]
+
+    @functools.cached_property
+    def compiled_tables(self) -> tuple | None:
+        """What ``_pivotproblem.pivot_problem`` reads of the model, made once: the model
+        grasps' ``kernel_grasp`` fields stacked ``(G, ...)``, and ``(usable tilt (V, G,
+        360), least tilt (V, G), its first angle (V, G), least rest tilt (G, V), each
+        (placement, grasp)'s row in the start columns (V, G) (-1: none), the start
+        columns' three arrays (K, 360), placement rotations (V, 3, 3), their up vectors
+        (V, 3))``; None when the usable tilts are not all kept (a very large model: the
+        planner then searches in Python)."""
+        n_v, n_g = self._least_tilt.shape
+        if self._all_usable_tilts is None or n_g == 0:
+            return None
+        frames = [self.grasp_frame(g).kernel_grasp for g in range(n_g)]
+        grasps = tuple(np.stack([f[i] for f in frames]) for i in range(6))
+        col_row = np.full((n_v, n_g), -1, dtype=np.int64)
+        cols: list[list[np.ndarray]] = [[], [], []]
+        for (v, key), c in self._start_columns.items():
+            col_row[v, int(key)] = len(cols[0])
+            for i in range(3):
+                cols[i].append(c[i])
+        packed = [np.array(cols[i], dtype=bool if i == 1 else float).reshape(-1, 360) for i in range(3)]
+        R_place = np.array([self.placement_rotation(v) for v in range(n_v)], dtype=float).reshape(n_v, 3, 3)
+        up = np.array(self._placement_up, dtype=float).reshape(n_v, 3)
+        rest = np.array(self._rest_tilt, dtype=float).reshape(n_g, n_v)
+        tables = (
+            self._all_usable_tilts,
+            self._least_tilt,
+            self._least_angle,
+            rest,
+            col_row,
+            *packed,
+            R_place,
+            up,
+        )
+        return grasps, tables
+
+    def compiled_graph(self, tilt_limit_deg: float) -> tuple:
+        """The placement graph of :meth:`placement_edges` (pivoting) as
+        ``_pivotproblem.pivot_problem`` takes it, cached alike: each placement's
+        neighbours in increasing order as CSR ``(ptr (V+1,), neighbour, edge id)``, and
+        each edge's grasps in order, ``(ptr (E+1,), model grasp index)``."""
+        key = float(tilt_limit_deg)
+        hit = self._compiled_graphs.get(key)
+        if hit is None:
+            edges = self.placement_edges(key, False)
+            nbr = self.placement_neighbours(key, False)
+            ids = {e: i for i, e in enumerate(edges)}
+            ptr = np.cumsum([0] + [len(lst) for lst in nbr]).astype(np.int64)
+            idx = np.array([w for lst in nbr for w in lst], dtype=np.int64)
+            eid = np.array(
+                [ids[(min(v, w), max(v, w))] for v, lst in enumerate(nbr) for w in lst], dtype=np.int64
+            )
+            e_ptr = np.cumsum([0] + [len(g) for g in edges.values()]).astype(np.int64)
+            e_grasp = np.array([gf.index for g in edges.values() for gf in g], dtype=np.int64)
+            hit = self._compiled_graphs[key] = (ptr, idx, eid, e_ptr, e_grasp)
+        return hit
 
     def limits(self, tilt_limit_deg: float) -> Limits:
         """The one-grasp planners' limits at this tilt limit (degrees), made once per value."""

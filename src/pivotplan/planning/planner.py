@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import SettingsError
 from ..plans.planfile import Plan, PlanStatus
 from ..plans.problem import Problem
+from . import compiled_search
 from ._gridsearch import end_poses  # compiled
 from .assemble import build_plan
 from .context import PlanningContext
@@ -65,8 +66,14 @@ def plan(
     def finish(status, reason, segments=()):
         return build_plan(ctx, model, problem, planner, tilt_deg, status, reason, segments, t0)
 
-    ends = _problem_ends(ctx, problem, lim, tilt_deg)
-    if isinstance(ends, tuple) and isinstance(ends[0], PlanStatus):
+    grasps = _end_grasps(ctx, problem)
+    if isinstance(grasps[0], PlanStatus):
+        return finish(*grasps)
+    gf_i, gf_f = grasps
+    if compiled_search.applies(ctx, planner, gf_i, gf_f):  # the same search, in one compiled call
+        return compiled_search.plan_compiled(ctx, model, problem, lim, tilt_deg, gf_i, gf_f, t0)
+    ends = _problem_ends(ctx, problem, lim, tilt_deg, gf_i, gf_f)
+    if isinstance(ends[0], PlanStatus):
         return finish(*ends)
     initial, final = ends
     search = RegraspSearch(ctx, planner, lim, initial, final)
@@ -109,8 +116,9 @@ def _arm_refusal(ctx: PlanningContext, search: RegraspSearch, plan: Plan, path: 
     return (min(a, b), max(a, b))
 
 
-def _problem_ends(ctx: PlanningContext, problem: Problem, lim: Limits, tilt_deg: float):
-    """The problem's two ends as :class:`EndPose`, or ``(status, reason)`` when they cannot be used."""
+def _end_grasps(ctx: PlanningContext, problem: Problem):
+    """The grasps of the problem's two ends (:meth:`PlanningContext.match_grasp`), or
+    ``(status, reason)`` when one cannot be used."""
     width_max = ctx.model.gripper.max_opening
     for st, which in ((problem.initial, "initial"), (problem.final, "final")):
         w = math.dist(st.p1.tolist(), st.p2.tolist())
@@ -120,10 +128,16 @@ def _problem_ends(ctx: PlanningContext, problem: Problem, lim: Limits, tilt_deg:
                 f"the {which} grasp is {w:.4g} m wide, more than the gripper opens ({width_max:.4g} m)",
             )
     try:
-        gf_i = ctx.match_grasp(problem.initial.p1, problem.initial.p2)
-        gf_f = ctx.match_grasp(problem.final.p1, problem.final.p2)
+        return ctx.match_grasp(problem.initial.p1, problem.initial.p2), ctx.match_grasp(
+            problem.final.p1, problem.final.p2
+        )
     except (ValueError, FloatingPointError) as exc:  # pragma: no cover - defensive
         return PlanStatus.ERROR, f"cannot use the problem's grasps: {exc}"
+
+
+def _problem_ends(ctx: PlanningContext, problem: Problem, lim: Limits, tilt_deg: float, gf_i, gf_f):
+    """The problem's two ends as :class:`EndPose` on their grasps ``gf_i``, ``gf_f``, or
+    ``(status, reason)`` when they cannot be used."""
     # Snap the gripper exactly onto the grasp axis (the file allows a 1 degree slack), its
     # relative angle, its tilt and whether that angle is free (GraspFrame.angle, tilt_of and
     # GraspFrame.free_at), both ends in one call; the rotations copied (writable: the
@@ -214,17 +228,9 @@ def _joined(ctx: PlanningContext, search: RegraspSearch, adjacency: dict, nbr: l
 
 
 def _why_infeasible(search: RegraspSearch, adjacency: dict, tilt_deg: float) -> str:
-    if search.exhausted:
-        why = f"gave up after {search.attempts} one-grasp plans"
-    elif (
+    no_chain = (
         not adjacency or shortest_path(adjacency, set(), search.INIT, search.FINAL, search.FINAL + 1) is None
-    ):
-        why = (
-            "regrasp graph: no chain of shared grasps joins the initial and final poses at "
-            f"tilt limit {tilt_deg:g} degrees"
-        )
-    else:
-        why = "regrasp graph: every chain of placements failed"
-    if search.last_reason:
-        why += f"; last one-grasp failure: {search.last_reason}"
-    return why
+    )
+    return compiled_search.why_infeasible(
+        search.exhausted, search.attempts, not search.exhausted and no_chain, tilt_deg, search.last_reason
+    )

@@ -257,7 +257,7 @@ class RegraspSearch:
             assert res.reason is not None  # no motion: a reason
             return res.reason
         if out >= 0:
-            return left_workspace(out, grp)
+            return left_workspace(out, grp[out])
         if ctx.reach is not None:
             why = ctx.reach.why_not(R_grp, grp, R_obj, t)
             if why:
