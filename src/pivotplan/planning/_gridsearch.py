@@ -76,6 +76,16 @@ def _matmul3(A, B, out):
             out[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c]
 
 
+@njit(cache=True, inline="always")
+def _matmul3_to(A, B, out, i):
+    """``out[i] = A @ B`` for 3x3 matrices, unrolled, into a stack of them ``out (n, 3,
+    3)`` (no view of ``out[i]`` made: a view costs two reference counts)."""
+    for r in range(3):
+        a0, a1, a2 = A[r, 0], A[r, 1], A[r, 2]
+        for c in range(3):
+            out[i, r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c]
+
+
 @_njit_no_runtime
 def _matmul3_bt(A, B, out):
     """``out = A @ B.T`` for 3x3 matrices, unrolled."""
@@ -1541,9 +1551,9 @@ def stage_one(cells, d, i0, goal_psi, stable, n_axis, R_s, G_s):
             phi = float(cells[m - 1, 0] * d)
             psi = goal_psi
         _rotate_axis_angle(n_axis, phi * math.pi / 180.0, R)
-        _matmul3(R, R_s, R_obj[s])
+        _matmul3_to(R, R_s, R_obj, s)
         _rotate_axis_angle(n_axis, psi * math.pi / 180.0, R)
-        _matmul3(R, G_s, R_grp[s])
+        _matmul3_to(R, G_s, R_grp, s)
         if s > 0:
             prev_psi = float(cells[s - 1, 1] - i0) if s - 1 < m else goal_psi
             turned += abs(psi - prev_psi)
@@ -1577,7 +1587,7 @@ def roll_rotations(R_a, R_b, step):
     R = np.empty((3, 3))
     for k in range(n):
         _rotate_axis_angle(axis, k * (angle / n), R)
-        _matmul3(R, R_a, out[k])
+        _matmul3_to(R, R_a, out, k)
     out[n] = R_b
     return out, angle
 
@@ -1622,9 +1632,12 @@ def path_motion(j, i, d, pre, post, feasible, stable, i0, goal_psi, n_axis, R_s,
     R_obj[:m] = R1
     R_grp[:m] = G1
     rolls[:m] = rolls1
-    for s in range(k):
-        R_obj[m + s] = R2[s + 1]
-        _matmul3(R2[s + 1], F, R_grp[m + s])
+    for s in range(k):  # R_obj[m + s] = R2[s + 1], R_grp[m + s] = R2[s + 1] @ F, without views
+        for r in range(3):
+            b0, b1, b2 = R2[s + 1, r, 0], R2[s + 1, r, 1], R2[s + 1, r, 2]
+            R_obj[m + s, r, 0], R_obj[m + s, r, 1], R_obj[m + s, r, 2] = b0, b1, b2
+            for c in range(3):
+                R_grp[m + s, r, c] = b0 * F[0, c] + b1 * F[1, c] + b2 * F[2, c]
     if k > 0 and G_f.shape[0] == 3:
         R_grp[m + k - 1] = G_f
     return R_obj, R_grp, rolls, turned + angle2 * 180.0 / math.pi, True

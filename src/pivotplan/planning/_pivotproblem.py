@@ -347,20 +347,20 @@ def _assemble(seg_codes, seg_parts, retreat):
             pR, pG, pt, pg, _ = seg_parts[s - 1]
             last = pR.shape[0] - 1
             for f in range(2):
-                R_all[k + f] = pR[last]
-                obj_pos[k + f] = pt[last]
+                _copy_pose(R_all, k + f, pR, last)
+                _copy_row(obj_pos, k + f, pt, last)
                 codes[k + f] = _FREE
-            R_all[n + k] = pG[last]
-            R_all[n + k + 1] = R_grp[0]
-            grp_pos[k] = pg[last]
-            grp_pos[k + 1] = grp[0]
+            _copy_pose(R_all, n + k, pG, last)
+            _copy_pose(R_all, n + k + 1, R_grp, 0)
+            _copy_row(grp_pos, k, pg, last)
+            _copy_row(grp_pos, k + 1, grp, 0)
             k += 2
         held_lo[s] = k
         for w in range(m):
-            R_all[k + w] = R_obj[w]
-            R_all[n + k + w] = R_grp[w]
-            obj_pos[k + w] = t[w]
-            grp_pos[k + w] = grp[w]
+            _copy_pose(R_all, k + w, R_obj, w)
+            _copy_pose(R_all, n + k + w, R_grp, w)
+            _copy_row(obj_pos, k + w, t, w)
+            _copy_row(grp_pos, k + w, grp, w)
             codes[k + w] = rolls[w]  # 0 pivot, 1 roll
         k += m
         held_hi[s] = k
@@ -370,6 +370,21 @@ def _assemble(seg_codes, seg_parts, retreat):
         R_all, grp_pos, held_lo, held_hi, np.zeros(S, dtype=np.bool_), retreat
     )
     return R_all, obj_pos, grp_pos, codes, seg_grasp, seg_len, rotation, translation
+
+
+@njit(cache=True, inline="always")
+def _copy_pose(out, i, R, j):
+    """``out[i] = R[j]`` for (3, 3) entries, element by element (no view made)."""
+    for a in range(3):
+        for b in range(3):
+            out[i, a, b] = R[j, a, b]
+
+
+@njit(cache=True, inline="always")
+def _copy_row(out, i, x, j):
+    """``out[i] = x[j]`` for (3,) rows, element by element."""
+    for a in range(3):
+        out[i, a] = x[j, a]
 
 
 guard_cache(pivot_problem, _gridsearch, _positions, _pivotedge)
