@@ -154,6 +154,7 @@ class PlanningContext:
             _ = self.grasp_frame(g).kernel_grasp
         warm_up()
         self._start_columns = self._make_start_columns()
+        _ = self.compiled_tables  # packed now, not at the first problem (a few ms)
 
     # -- grasps ---------------------------------------------------------------
     def _corners(self, width: float) -> tuple[np.ndarray, tuple]:
