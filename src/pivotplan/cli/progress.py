@@ -91,7 +91,7 @@ def warm_planner() -> None:
 
     def notice() -> None:
         print(
-            "compiling the planner's kernels once (about a minute; later runs reuse them) ...",
+            "compiling the planner's kernels once (one to two minutes; later runs reuse them) ...",
             file=sys.stderr,
             flush=True,
         )

@@ -102,7 +102,7 @@ def warm_up(notice: Callable[[], None] | None = None) -> None:
     planning times exclude it (one signature each: the single goal and the goal set).
 
     ``notice`` is called once if this takes more than a second, which happens when numba
-    compiles the kernels (a fresh install, about a minute; later runs load them from numba's
+    compiles the kernels (a fresh install, one to two minutes; later runs load them from numba's
     cache in well under a second): the command line says so instead of going silent.
     """
     global _WARM

@@ -4,6 +4,8 @@ The problem's ends are checked (grasp width, tilt, collisions), the regrasp grap
 built (placement edges cached in the :class:`PlanningContext`, plus the problem's two
 ends), and :class:`~.regrasp_search.RegraspSearch` plans paths through it until one
 succeeds or the attempts run out; the result becomes a plan file (:mod:`.assemble`).
+A pivoting problem without an arm, both ends on model grasps, takes the same search in
+one compiled call (:mod:`.compiled_search`).
 """
 
 from __future__ import annotations
@@ -228,9 +230,8 @@ def _joined(ctx: PlanningContext, search: RegraspSearch, adjacency: dict, nbr: l
 
 
 def _why_infeasible(search: RegraspSearch, adjacency: dict, tilt_deg: float) -> str:
-    no_chain = (
+    no_chain = not search.exhausted and (
         not adjacency or shortest_path(adjacency, set(), search.INIT, search.FINAL, search.FINAL + 1) is None
     )
-    return compiled_search.why_infeasible(
-        search.exhausted, search.attempts, not search.exhausted and no_chain, tilt_deg, search.last_reason
-    )
+    why = compiled_search.why_infeasible
+    return why(search.exhausted, search.attempts, no_chain, tilt_deg, search.last_reason)

@@ -57,7 +57,7 @@ class WarmKernels(WorkerPlugin):
     """Load (or compile, once) the planner's kernels on each worker as it joins.
 
     On one machine the workers load them from the numba cache the caller filled (1-2 s);
-    a node of a cluster compiles them once into its own (about a minute) unless it shares it
+    a node of a cluster compiles them once into its own (one to two minutes) unless it shares it
     (``NUMBA_CACHE_DIR``) or ran ``pivotplan warm``.
     """
 
