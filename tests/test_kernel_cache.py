@@ -52,3 +52,19 @@ def test_a_changed_callee_file_recompiles_the_guarded_caller_only(tmp_path, mode
     else:
         assert _run(tmp_path, mode) == (22, True)
         assert _run(tmp_path, mode) == (22, False)
+
+
+def test_a_kernel_without_an_on_disk_cache_is_left_alone():
+    # Without cache=True numba keeps nothing on disk: there is nothing to empty and no
+    # stamp file to write.
+    from numba import njit
+
+    from pivotplan.planning import _positions
+    from pivotplan.planning._kernelcache import guard_cache
+
+    @njit
+    def f():
+        return 1
+
+    assert guard_cache(f, _positions) is False
+    assert f() == 1
