@@ -168,7 +168,7 @@ def _compile() -> None:
         np.ones((1, 360), dtype=bool),
     )
     columns = (np.zeros((0, 360)), np.zeros((0, 360), dtype=bool), np.zeros((0, 360)))
-    tables = (usable, one, np.zeros((1, 1), dtype=np.int64), one, no_row, *columns, eye[None], v3[None])
+    tables = (usable, one, np.zeros((1, 1), dtype=np.int64), one, no_row, *columns, eye[None])
     graph = (np.zeros(2, dtype=np.int64), none, none, np.zeros(1, dtype=np.int64), none)
     ends = (eye, eye, grasp, 0, True, eye, eye, grasp, 0, True, True)
     search = (limits, kernel_table, 0.5, 2, 0.1, 1e-9, 0.25, 3, 0.1)

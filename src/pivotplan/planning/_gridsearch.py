@@ -1823,7 +1823,7 @@ def one_grasp_search(grasp, obj, states, tables, lim, J, step, clear_of_edges, c
     step : float
         Stage 2's roll step, radians.
     clear_of_edges : float
-        ``pivoting._CLEAR_OF_EDGES``.
+        ``pivoting.CLEAR_OF_EDGES``.
     columns : tuple
         :func:`start_columns` of the start (a placement, at any yaw), or three (0,) arrays.
 

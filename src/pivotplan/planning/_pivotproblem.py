@@ -146,7 +146,7 @@ def pivot_problem(ends, grasps, tables, graph, obj, table, search):
     tables : tuple
         ``(usable tilt (V, G, 360), least tilt (V, G), its angle (V, G), least rest tilt
         (G, V), start-column row (V, G) (-1: none), the start columns' heights, basic
-        and needed tilts (K, L), placement rotations (V, 3, 3), their up vectors (V, 3))``
+        and needed tilts (K, L), placement rotations (V, 3, 3))``
         of the context (``PlanningContext.usable_tilt``, ``usable_angles``,
         ``end_placements``, ``start_columns``, ``placement_rotation``).
     graph : tuple
@@ -186,9 +186,7 @@ def pivot_problem(ends, grasps, tables, graph, obj, table, search):
     """
     R_i, G_i, grasp_i, g_i, keyed_i, R_f, G_f, grasp_f, g_f, keyed_f, same = ends
     X, REF, SIDE, CEN, CORNERS, FREE = grasps
-    usable_tilt, least_tilt, least_angle, rest_tilt, col_row, col_h, col_basic, col_tneed, R_place, up = (
-        tables
-    )
+    usable_tilt, least_tilt, least_angle, rest_tilt, col_row, col_h, col_basic, col_tneed, R_place = tables
     kernel_limits, kernel_table, tilt, max_turn, step, clear, min_ratio, max_attempts, retreat = search
     ints = np.zeros(11, dtype=np.int64)
     floats = np.zeros(6)
@@ -241,6 +239,8 @@ def pivot_problem(ends, grasps, tables, graph, obj, table, search):
                     if idx[q] == hi_ab:
                         e = eid[q]
                 n_g = e_ptr[e + 1] - e_ptr[e]
+            # The goal placement turned to the yaw nearest the start (RegraspSearch._edge_pairs).
+            R_b = R_f if b == FINAL else yaw_towards(R_place[b], R_s)
             found = False
             for kg in range(n_g):
                 # The grasp: an end's frame, or a model grasp of a placement edge.
@@ -259,9 +259,6 @@ def pivot_problem(ends, grasps, tables, graph, obj, table, search):
                         True,
                     )
                 # RegraspSearch._edge_pairs: at most one candidate per grasp.
-                R_b = R_f
-                if b != FINAL:
-                    R_b = yaw_towards(R_place[b], R_s)
                 start_table = no_table
                 columns = no_columns
                 if a == INIT:
@@ -273,7 +270,8 @@ def pivot_problem(ends, grasps, tables, graph, obj, table, search):
                     row = col_row[a, g] if keyed else -1
                     if row >= 0:
                         z0, z1, z2 = R_s[2, 0], R_s[2, 1], R_s[2, 2]
-                        if abs(z0 - up[a, 0]) + abs(z1 - up[a, 1]) + abs(z2 - up[a, 2]) <= 1e-9:
+                        u0, u1, u2 = R_place[a, 2, 0], R_place[a, 2, 1], R_place[a, 2, 2]  # its up
+                        if abs(z0 - u0) + abs(z1 - u1) + abs(z2 - u2) <= 1e-9:
                             columns = (col_h[row], col_basic[row], col_tneed[row])
                     G_s = R_s @ _rotation_deg(grasp, least_angle[a, g])
                 goal_table = no_table

@@ -26,7 +26,7 @@ from ._pivotproblem import (  # compiled
 from .assemble import HeldMotion, plan_file
 from .cartesian import SLIDE_MIN_RATIO, left_workspace
 from .onegrasp import GraspFrame, Limits
-from .pivoting import _CLEAR_OF_EDGES, failure
+from .pivoting import CLEAR_OF_EDGES, failure
 
 __all__ = ["applies", "plan_compiled", "why_infeasible"]
 
@@ -69,7 +69,7 @@ def plan_compiled(
         lim.tilt,
         int(lim.max_turn_deg),
         _DEG,
-        _CLEAR_OF_EDGES,
+        CLEAR_OF_EDGES,
         SLIDE_MIN_RATIO,
         int(ctx.settings.max_attempts),
         float(model.gripper.finger_length),

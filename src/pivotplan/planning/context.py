@@ -426,9 +426,9 @@ class PlanningContext:
         grasps' ``kernel_grasp`` fields stacked ``(G, ...)``, and ``(usable tilt (V, G,
         360), least tilt (V, G), its first angle (V, G), least rest tilt (G, V), each
         (placement, grasp)'s row in the start columns (V, G) (-1: none), the start
-        columns' three arrays (K, 360), placement rotations (V, 3, 3), their up vectors
-        (V, 3))``; None when the usable tilts are not all kept (a very large model: the
-        planner then searches in Python)."""
+        columns' three arrays (K, 360), placement rotations (V, 3, 3))``; None when the
+        usable tilts are not all kept (a very large model: the planner then searches in
+        Python)."""
         n_v, n_g = self._least_tilt.shape
         if self._all_usable_tilts is None or n_g == 0:
             return None
@@ -442,7 +442,6 @@ class PlanningContext:
                 cols[i].append(c[i])
         packed = [np.array(cols[i], dtype=bool if i == 1 else float).reshape(-1, 360) for i in range(3)]
         R_place = np.array([self.placement_rotation(v) for v in range(n_v)], dtype=float).reshape(n_v, 3, 3)
-        up = np.array(self._placement_up, dtype=float).reshape(n_v, 3)
         rest = np.array(self._rest_tilt, dtype=float).reshape(n_g, n_v)
         tables = (
             self._all_usable_tilts,
@@ -452,7 +451,6 @@ class PlanningContext:
             col_row,
             *packed,
             R_place,
-            up,
         )
         return grasps, tables
 

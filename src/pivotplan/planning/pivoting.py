@@ -14,14 +14,14 @@ from ..plans.modes import MODES
 from ._gridsearch import pivot_search  # compiled
 from .onegrasp import GraspFrame, Limits, Motion, OneGraspResult
 
-__all__ = ["exact_goal_reached", "failure", "plan_pivoting", "search_args"]
+__all__ = ["CLEAR_OF_EDGES", "exact_goal_reached", "failure", "plan_pivoting", "search_args"]
 
 _DEG = np.pi / 180.0
 #: A start angle's fraction of a degree this far from 1e-6 and from 1 - 1e-6 reads the
 #: collision-free table as ``GraspFrame.free_at`` does at every ``k + frac`` (free_at
 #: takes an angle within 1e-6 of a whole degree as that degree, else both neighbours;
 #: ``k + frac`` is exact to about 1e-13 for k < 360): by ``_gridsearch._lookup``, whole tables.
-_CLEAR_OF_EDGES = 1e-9
+CLEAR_OF_EDGES = 1e-9
 
 
 def plan_pivoting(
@@ -90,7 +90,7 @@ def search_args(ctx, gf, R_s, G_s, R_f, G_f, lim, start_table, goal_table, start
         lim.kernel_limits,
         int(lim.max_turn_deg),
         _DEG,
-        _CLEAR_OF_EDGES,
+        CLEAR_OF_EDGES,
         _NO_COLUMNS if start_columns is None else start_columns,
     )
 
