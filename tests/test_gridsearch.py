@@ -392,7 +392,7 @@ def test_the_start_angles_table_by_lookup_is_free_ats_at_every_degree():
     # degree either way (the start angles of placements), in between, and near 1e-6.
     from pivotplan.planning._gridsearch import _lookup
     from pivotplan.planning.onegrasp import GraspFrame
-    from pivotplan.planning.pivoting import _CLEAR_OF_EDGES
+    from pivotplan.planning.pivoting import CLEAR_OF_EDGES
 
     rng = np.random.default_rng(4)
     free = rng.random(360) < 0.6
@@ -402,7 +402,7 @@ def test_the_start_angles_table_by_lookup_is_free_ats_at_every_degree():
     fracs = np.concatenate([rng.uniform(0, 1, 500), 1e-6 + near, 1 - 1e-6 + near, tiny, 1 - tiny])
     used = 0
     for f in fracs[(fracs > 0) & (fracs < 1)]:
-        if abs(f - 1e-6) > _CLEAR_OF_EDGES and abs(1 - f - 1e-6) > _CLEAR_OF_EDGES:
+        if abs(f - 1e-6) > CLEAR_OF_EDGES and abs(1 - f - 1e-6) > CLEAR_OF_EDGES:
             used += 1
             assert np.array_equal(_lookup(free, f), g.free_at(np.arange(360) + f)), f
     assert used > 700
