@@ -168,6 +168,57 @@ def test_plan_files_are_read_as_written(box, tmp_path):
         Plan.load(path)
 
 
+def test_plan_files_are_read_into_arrays_as_waypoint_by_waypoint(box, tmp_path):
+    # A file's waypoints are read all at once into a WaypointTable; a dict built in
+    # Python with tuples is read one by one (tuple of Waypoint): both give the same plan,
+    # which writes the same file as the plan first written.
+    from pivotplan.plans.waypoints import WaypointTable
+
+    m, p = box
+    path = tmp_path / "plan.json"
+    p.save(path)
+    text = path.read_text()
+    fast = Plan.load(path)
+    assert isinstance(fast.waypoints, WaypointTable) and len(fast.waypoints) == len(p.waypoints)
+    d = json.loads(text)
+    for w in d["waypoints"]:
+        w["object_pos"] = tuple(w["object_pos"])
+    slow = Plan.from_dict(d)
+    assert isinstance(slow.waypoints, tuple)
+    assert [w.to_dict() for w in slow.waypoints] == [w.to_dict() for w in fast.waypoints]
+    fast.save(path)
+    assert path.read_text() == text
+    assert _check(m, fast).ok
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("mode", None),
+        ("mode", "slide"),
+        ("mode", ["pivot"]),
+        ("grasp", None),
+        ("grasp", "no-such-grasp"),
+        ("object_pos", [0.0, 0.0]),
+        ("object_pos", [[0.0], [0.0], [0.0]]),
+        ("object_pos", "abc"),
+        ("object_pos", {"x": 0.0, "y": 0.0, "z": 0.0}),
+        ("gripper_quat_wxyz", [1.0, 0.0, None, 0.0]),
+        ("gripper_quat_wxyz", [1.0, 0.0, "x", 0.0]),
+        ("gripper_pos", [0.0, float("inf"), 0.0]),
+    ],
+)
+def test_a_malformed_waypoint_in_a_file_is_named(box, tmp_path, key, value):
+    _, p = box
+    d = p.to_dict()
+    k = len(d["waypoints"]) // 2
+    d["waypoints"][k][key] = value
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(d))
+    with pytest.raises(PlanError, match=f"waypoint {k} is malformed"):
+        Plan.load(path)
+
+
 def test_plan_of_a_rounded_problem_holds_unit_quaternions_and_passes(box):
     # Problems written with 4 decimals are about 1e-5 off unit: read, normalised, and
     # written normalised into the plan, which then passes the checker.

@@ -181,13 +181,15 @@ def test_plan_files_round_trip_and_follow_the_contract(box_model, tmp_path):
     assert lines[0] == "{" and lines[-1] == "}" and lines[1] == ' "schema": "pivotplan.plan/1",'
     assert sum(line.startswith('  {"mode": ') for line in lines) == len(p.waypoints)
     assert json.loads(path.read_text()) == json.loads(json.dumps(p.to_dict(), indent=1))
-    # The planner's waypoint table is written straight from its arrays: the same text as
-    # the waypoints one by one, and the same table as the file read back.
+    # The planner's waypoint table is written straight from its arrays (nine decimals a
+    # number): the same JSON as the waypoints one by one, read back into a table that
+    # writes the same file.
     from pivotplan.plans.planfile import WaypointTable, _layout
 
-    assert isinstance(p.waypoints, WaypointTable)
-    assert path.read_text() == _layout(p.to_dict())
+    assert isinstance(p.waypoints, WaypointTable) and isinstance(back.waypoints, WaypointTable)
+    assert json.loads(path.read_text()) == json.loads(_layout(p.to_dict()))
     assert [w.to_dict() for w in back.waypoints] == [w.to_dict() for w in p.waypoints]
+    assert back.save(tmp_path / "again.json").read_text() == path.read_text()
 
 
 @pytest.fixture(scope="module")

@@ -29,14 +29,21 @@ def test_a_table_is_a_sequence_of_waypoints():
         )
 
 
-def test_table_json_is_the_json_of_its_waypoints():
-    # The fast writer gives exactly the text json.dumps gives of each waypoint's dict,
-    # for small, negative and zero numbers too.
+def test_table_json_reads_back_as_the_json_of_its_waypoints():
+    # The fast writer (nine decimals per number) reads back as exactly the floats
+    # json.dumps writes of each waypoint's dict (round(x, 9)), for tiny, large, negative
+    # and zero numbers too, with the same keys in the same order.
     for seed in range(20):
         t = _table(40, np.random.default_rng(seed))
-        want = [json.dumps(w.to_dict()) for w in t]
-        assert t.json_lines() == want
-        assert t.to_dicts() == [w.to_dict() for w in t]
+        want = [w.to_dict() for w in t]
+        got = [json.loads(line) for line in t.json_lines()]
+        assert got == want
+        assert [list(g) for g in got] == [list(w) for w in want]
+        assert t.to_dicts() == want
+    edge = np.array([[0.0, -0.0, -4e-10], [5e-10, -5.000000001e-10, 123456.1234567895]])
+    quat = np.array([[1.0, 0.0, 0.0, 0.0]] * 2)
+    t = WaypointTable(("free", "pivot"), (None, "7"), edge, quat, edge[::-1].copy(), quat)
+    assert [json.loads(line) for line in t.json_lines()] == [w.to_dict() for w in t]
 
 
 def test_a_planner_table_makes_its_names_and_quaternions_when_read():

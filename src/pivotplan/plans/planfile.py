@@ -65,9 +65,8 @@ class PlanGrasp:
     p2: np.ndarray
     gripper_boxes: tuple[dict, ...]
 
-    def to_dict(self, *, waypoints: bool = True) -> dict:
-        """The plan as its JSON dict (``waypoints=False``: with the waypoints left None,
-        for a writer that encodes them itself)."""
+    def to_dict(self) -> dict:
+        """The grasp as its JSON dict, as the plan file's ``grasps`` holds it."""
         return {
             "p1": [float(v) for v in self.p1],
             "p2": [float(v) for v in self.p2],
@@ -94,8 +93,8 @@ class Plan:
         ``tilt_limit_deg``, ``friction_table``, ``workspace_min``, ``workspace_max``.
     grasps : dict of str to PlanGrasp
     waypoints : tuple of Waypoint, or WaypointTable
-        A sequence of :class:`Waypoint` either way; the planner gives a
-        :class:`WaypointTable` (arrays, waypoints made when asked for).
+        A sequence of :class:`Waypoint` either way; the planner and :meth:`load` give
+        a :class:`WaypointTable` (arrays, waypoints made when asked for).
     stats : dict
         ``planning_ms``, ``grasp_changes``, ``breaking_contacts``,
         ``gripper_rotation_deg``, ``gripper_translation``.
@@ -216,7 +215,7 @@ class Plan:
         grasps = _grasps(data.get("grasps"), where)
         if not isinstance(data["waypoints"], list):
             raise PlanError(f"{where}: field 'waypoints' must be a list")
-        waypoints = tuple(_waypoint(w, k, grasps, where) for k, w in enumerate(data["waypoints"]))
+        waypoints = _waypoints(data["waypoints"], grasps, where)
         return cls(
             planner=str(data["planner"]),
             status=status,
@@ -343,6 +342,53 @@ def _grasps(raw, where: str) -> dict:
         p2 = _numbers(g.get("p2"), (3,), "p2", at)
         grasps[str(gid)] = PlanGrasp(p1, p2, tuple(boxes))
     return grasps
+
+
+def _waypoints(raw: list, grasps: dict, where: str) -> WaypointTable | tuple:
+    """A plan file's waypoints: a :class:`WaypointTable` of their arrays.
+
+    Each waypoint's mode and grasp are checked as :func:`_waypoint` checks them, and the
+    numbers of all waypoints at once. Waypoints that JSON cannot give as such (not lists
+    of numbers: a dict built in Python may hold arrays or tuples), and any that fail a
+    check, are read one by one by :func:`_waypoint` instead, which names the first bad
+    one; then the plan holds a tuple of :class:`Waypoint`, as it did before."""
+    modes, gids, rows = [], [], []
+    for w in raw:
+        if type(w) is not dict:
+            break
+        mode, gid = w.get("mode"), w.get("grasp")
+        if type(mode) is not str or mode not in MODES:
+            break
+        if mode != "free" and (gid is None or str(gid) not in grasps):
+            break
+        row: list = []
+        for key, width in _POSE_FIELDS:
+            v = w.get(key)
+            if type(v) is not list or len(v) != width:
+                break
+            row += v
+        else:
+            modes.append(mode)
+            gids.append(None if gid is None else str(gid))
+            rows.append(row)
+            continue
+        break
+    if not raw:
+        return ()
+    if len(rows) == len(raw):
+        try:
+            arr = np.array(rows, dtype=float)
+        except (TypeError, ValueError):  # a number that is not one
+            arr = None
+        if arr is not None and arr.shape == (len(rows), 14) and np.isfinite(arr).all():
+            return WaypointTable(
+                modes, gids, arr[:, 0:3].copy(), arr[:, 3:7].copy(), arr[:, 7:10].copy(), arr[:, 10:].copy()
+            )
+    return tuple(_waypoint(w, k, grasps, where) for k, w in enumerate(raw))
+
+
+_MODE_SET = frozenset(MODES)
+_POSE_FIELDS = (("object_pos", 3), ("object_quat_wxyz", 4), ("gripper_pos", 3), ("gripper_quat_wxyz", 4))
 
 
 def _waypoint(w, k: int, grasps: dict, where: str) -> Waypoint:
