@@ -452,6 +452,63 @@ def test_the_roll_floor_bounds_every_later_columns_roll(goal_set):
             assert np.all(later - floor < 1e-2)
 
 
+@pytest.mark.parametrize("goal_set", [False, True])
+def test_the_cost_floor_counts_the_rolls_ahead_and_bounds_every_later_path(goal_set):
+    """``_floor_to_go`` (the bound with the columns' basic known) is at most, for every
+    column j, the least over later columns j' of the rolls entered on the way (columns
+    m in (j, j'] without basic at m - 1 and m) plus the stage-2 roll at j', which is what
+    any path through j' adds to column j's least cost; within a degree of that least (it
+    counts whole degrees); equal to the roll floor's whole degrees when every column is
+    basic; and with no basic column, the rolls are counted one per column."""
+    from pivotplan.planning._gridsearch import (
+        _floor_to_go,
+        _matmul3,
+        _roll_cosine,
+        _roll_floor,
+        _roll_to_yaw,
+        _rotate_axis_angle,
+        _rotation_angle_at,
+    )
+
+    rng = np.random.default_rng(11)
+    J1 = 361
+    R, Rj, M, R_t = (np.empty((3, 3)) for _ in range(4))
+    axis_t = np.zeros(3)
+    out = np.empty(J1)
+    for trial in range(24):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        R_s, R_f = random_rotation(rng), random_rotation(rng)
+        if trial % 4 == 0:  # the goal on the path, 200 columns on in direction -1
+            _rotate_axis_angle(n, -200 * _DEG, R)
+            _matmul3(R, R_s, R_f)
+        k0, rho, phi0 = _roll_cosine(n, R_s, R_f, goal_set)
+        kinds = [rng.random(360) < 0.6, np.ones(360, dtype=bool), np.zeros(360, dtype=bool)]
+        for d in (1, -1):
+            roll = np.empty(J1)
+            for j in range(J1):
+                _rotate_axis_angle(n, d * j * _DEG, R)
+                _matmul3(R, R_s, Rj)
+                if goal_set:
+                    roll[j] = _roll_to_yaw(R_f, Rj, M, R_t, axis_t)
+                else:
+                    roll[j] = _rotation_angle_at(Rj[None], 0, R_f)
+            roll = np.degrees(roll)
+            for basic in kinds:
+                col = basic[(d * np.arange(J1)) % 360]
+                rolled = np.concatenate([[0], np.cumsum(~(col[:-1] & col[1:]))])  # rolls entered by column j
+                truth = np.array([np.min(rolled[j:] - rolled[j] + roll[j:]) for j in range(J1)])
+                _floor_to_go(d, J1, k0, rho, phi0, basic, out)
+                assert np.all(out <= truth) and np.all(truth - out < 1.0 + 1e-3)
+                assert np.all(out == np.round(out))  # whole degrees
+                if basic.all():
+                    floor = np.array([_roll_floor(j, d, J1, k0, rho, phi0) for j in range(J1)])
+                    assert np.array_equal(out, np.floor(floor + 1e-9))
+                if not basic.any():
+                    whole = np.maximum(0.0, np.floor(roll - 1e-4))
+                    assert np.array_equal(out, [np.min(whole[j:] + np.arange(J1 - j)) for j in range(J1)])
+
+
 def _grasp_frame(rng, free_all=False):
     """A GraspFrame on a random axis with a random collision-free table (or all free)."""
     from pivotplan.planning.onegrasp import GraspFrame
