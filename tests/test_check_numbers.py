@@ -206,6 +206,7 @@ def test_plan_files_are_read_into_arrays_as_waypoint_by_waypoint(box, tmp_path):
         ("gripper_quat_wxyz", [1.0, 0.0, None, 0.0]),
         ("gripper_quat_wxyz", [1.0, 0.0, "x", 0.0]),
         ("gripper_pos", [0.0, float("inf"), 0.0]),
+        ("gripper_pos", [0.0, 10**400, 0.0]),  # an integer too large for a float
     ],
 )
 def test_a_malformed_waypoint_in_a_file_is_named(box, tmp_path, key, value):

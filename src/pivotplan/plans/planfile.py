@@ -352,43 +352,43 @@ def _waypoints(raw: list, grasps: dict, where: str) -> WaypointTable | tuple:
     of numbers: a dict built in Python may hold arrays or tuples), and any that fail a
     check, are read one by one by :func:`_waypoint` instead, which names the first bad
     one; then the plan holds a tuple of :class:`Waypoint`, as it did before."""
-    modes, gids, rows = [], [], []
-    for w in raw:
-        if type(w) is not dict:
-            break
-        mode, gid = w.get("mode"), w.get("grasp")
-        if type(mode) is not str or mode not in MODES:
-            break
-        if mode != "free" and (gid is None or str(gid) not in grasps):
-            break
-        row: list = []
-        for key, width in _POSE_FIELDS:
-            v = w.get(key)
-            if type(v) is not list or len(v) != width:
-                break
-            row += v
-        else:
-            modes.append(mode)
-            gids.append(None if gid is None else str(gid))
-            rows.append(row)
-            continue
-        break
     if not raw:
         return ()
-    if len(rows) == len(raw):
+    rows = [_pose_row(w, grasps) for w in raw]
+    if all(r is not None for r in rows):
         try:
             arr = np.array(rows, dtype=float)
-        except (TypeError, ValueError):  # a number that is not one
+        except (TypeError, ValueError, OverflowError):  # a number that is not one
             arr = None
         if arr is not None and arr.shape == (len(rows), 14) and np.isfinite(arr).all():
-            return WaypointTable(
-                modes, gids, arr[:, 0:3].copy(), arr[:, 3:7].copy(), arr[:, 7:10].copy(), arr[:, 10:].copy()
-            )
+            modes = [w["mode"] for w in raw]
+            gids = [None if w.get("grasp") is None else str(w["grasp"]) for w in raw]
+            cols = (arr[:, 0:3], arr[:, 3:7], arr[:, 7:10], arr[:, 10:14])
+            return WaypointTable(modes, gids, *(c.copy() for c in cols))
     return tuple(_waypoint(w, k, grasps, where) for k, w in enumerate(raw))
 
 
-_MODE_SET = frozenset(MODES)
 _POSE_FIELDS = (("object_pos", 3), ("object_quat_wxyz", 4), ("gripper_pos", 3), ("gripper_quat_wxyz", 4))
+
+
+def _pose_row(w, grasps: dict) -> list | None:
+    """A JSON waypoint's 14 pose numbers in file order, unconverted, or None when it is not
+    a JSON object with a known mode, a listed grasp (when held) and four lists of 3, 4, 3
+    and 4 entries."""
+    if type(w) is not dict:
+        return None
+    mode, gid = w.get("mode"), w.get("grasp")
+    if type(mode) is not str or mode not in MODES:
+        return None
+    if mode != "free" and (gid is None or str(gid) not in grasps):
+        return None
+    row: list = []
+    for key, width in _POSE_FIELDS:
+        v = w.get(key)
+        if type(v) is not list or len(v) != width:
+            return None
+        row += v
+    return row
 
 
 def _waypoint(w, k: int, grasps: dict, where: str) -> Waypoint:
@@ -411,7 +411,7 @@ def _waypoint(w, k: int, grasps: dict, where: str) -> Waypoint:
             _vec(w["gripper_pos"], 3),
             _vec(w["gripper_quat_wxyz"], 4),
         )
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise PlanError(f"{where}: waypoint {k} is malformed ({exc})") from None
 
 
