@@ -220,6 +220,62 @@ def test_a_malformed_waypoint_in_a_file_is_named(box, tmp_path, key, value):
         Plan.load(path)
 
 
+def test_the_array_reader_accepts_and_refuses_what_the_one_by_one_reader_does(box):
+    # Random damage to a plan's waypoints: the reader of JSON lists (all waypoints at
+    # once) and the one-by-one reader (the same dict with tuples, which only it takes)
+    # accept the same plans, with the same waypoints, and refuse the same ones, naming
+    # the same waypoint.
+    import copy
+
+    _, p = box
+    base = p.to_dict()
+    junk = [
+        None,
+        "x",
+        "1.5",
+        True,
+        3,
+        [],
+        [0.0],
+        [[0.0], [0.0], [0.0]],
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, float("nan"), 0.0],
+        {"a": 1},
+        "pivot",
+        "free",
+        "roll",
+        "7",
+    ]
+    keys = ["mode", "grasp", "object_pos", "object_quat_wxyz", "gripper_pos", "gripper_quat_wxyz", "extra"]
+    rng = np.random.default_rng(5)
+    refused = 0
+    for _ in range(100):
+        d = copy.deepcopy(base)
+        for _ in range(rng.integers(1, 3)):
+            w = d["waypoints"][rng.integers(len(d["waypoints"]))]
+            key = keys[rng.integers(len(keys))]
+            if rng.random() < 0.15:
+                w.pop(key, None)
+            else:
+                w[key] = copy.deepcopy(junk[rng.integers(len(junk))])
+        slow = copy.deepcopy(d)
+        slow["waypoints"] = [
+            {k: tuple(v) if isinstance(v, list) else v for k, v in w.items()} for w in slow["waypoints"]
+        ]
+        try:
+            fast_plan = Plan.from_dict(d)
+        except PlanError as exc:
+            with pytest.raises(PlanError) as slow_exc:
+                Plan.from_dict(slow)
+            assert str(exc).split(" (")[0] == str(slow_exc.value).split(" (")[0]
+            refused += 1
+            continue
+        slow_plan = Plan.from_dict(slow)
+        assert [w.to_dict() for w in fast_plan.waypoints] == [w.to_dict() for w in slow_plan.waypoints]
+    assert 20 < refused < 100  # both kinds were met
+
+
 def test_plan_of_a_rounded_problem_holds_unit_quaternions_and_passes(box):
     # Problems written with 4 decimals are about 1e-5 off unit: read, normalised, and
     # written normalised into the plan, which then passes the checker.
