@@ -76,18 +76,24 @@ def _time(model, p, repeat: int) -> tuple[float, float]:
     return 1e3 * float(np.median(wall)), 1e3 * float(np.median(cpu))
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def arguments(description: str, repeat_help: str) -> tuple[argparse.Namespace, list[float]]:
+    """The options of the benchmarks over these solved plans (this one and
+    ``plan_files.py``), and the tilt limits; the process pinned to one core."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--n", type=int, default=10, help="problems per object and tilt limit")
     parser.add_argument("--tilts", default="40,60")
-    parser.add_argument("--repeat", type=int, default=5, help="checks of each plan (their median counts)")
+    parser.add_argument("--repeat", type=int, default=5, help=repeat_help)
     parser.add_argument(
         "--objects", default=OBJECTS, help="comma-separated NAME=unit|file (normalised to 1 m, or file size)"
     )
     args = parser.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    tilts = [float(t) for t in args.tilts.split(",")]
+    return args, [float(t) for t in args.tilts.split(",")]
+
+
+def main() -> None:
+    args, tilts = arguments(__doc__.splitlines()[0], "checks of each plan (their median counts)")
     t_start = time.perf_counter()
     print(
         "| object | size | plans | waypoints (median) | first check ms | median ms | p95 ms "

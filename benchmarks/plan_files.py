@@ -18,7 +18,6 @@ import os
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
     os.environ.setdefault(var, "1")
 
-import argparse  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -27,7 +26,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from check_speed import OBJECTS, _solved_plans  # noqa: E402  (this folder's checker benchmark)
+from check_speed import _solved_plans, arguments  # noqa: E402  (this folder's checker benchmark)
 from pivotplan import Plan  # noqa: E402
 
 _FRESH = """
@@ -79,15 +78,7 @@ def _time_plan(p: Plan, path: Path, repeat: int) -> tuple[float, float, int, boo
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--n", type=int, default=10, help="problems per object and tilt limit")
-    parser.add_argument("--tilts", default="40,60")
-    parser.add_argument("--repeat", type=int, default=5, help="writes and reads of each plan")
-    parser.add_argument("--objects", default=OBJECTS, help="comma-separated NAME=unit|file")
-    args = parser.parse_args()
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    tilts = [float(t) for t in args.tilts.split(",")]
+    args, tilts = arguments(__doc__.splitlines()[0], "writes and reads of each plan")
     t_start = time.perf_counter()
     print(
         "| object | size | plans | waypoints (median) | save median / p95 ms | load median / p95 ms "

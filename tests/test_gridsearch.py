@@ -408,24 +408,32 @@ def test_the_start_angles_table_by_lookup_is_free_ats_at_every_degree():
     assert used > 700
 
 
+def _column_rolls(n, R_s, R_f, d, J1, goal_set):
+    """Stage 2's roll (degrees) from each column 0 .. J1 - 1 of direction ``d`` as the
+    kernel computes it from the column's rotation matrix (the object turned about ``n``
+    from ``R_s``): to ``R_f``, or to the yaw of placement ``R_f`` nearest the column."""
+    from pivotplan.planning._gridsearch import _matmul3, _roll_to_yaw, _rotate_axis_angle, _rotation_angle_at
+
+    R, Rj, M, R_t = (np.empty((3, 3)) for _ in range(4))
+    axis_t = np.zeros(3)
+    roll = np.empty(J1)
+    for j in range(J1):
+        _rotate_axis_angle(n, d * j * _DEG, R)
+        _matmul3(R, R_s, Rj)
+        roll[j] = _roll_to_yaw(R_f, Rj, M, R_t, axis_t) if goal_set else _rotation_angle_at(Rj[None], 0, R_f)
+    return np.degrees(roll)
+
+
 @pytest.mark.parametrize("goal_set", [False, True])
 def test_the_roll_floor_bounds_every_later_columns_roll(goal_set):
     """``_roll_floor`` (the search's early stop) is at most the stage-2 roll the kernel
     computes at every later column, in both directions, and tight: within 0.01 degree
     of the least of them (goals on the path itself included, where the roll is 0)."""
-    from pivotplan.planning._gridsearch import (
-        _matmul3,
-        _roll_cosine,
-        _roll_floor,
-        _roll_to_yaw,
-        _rotate_axis_angle,
-        _rotation_angle_at,
-    )
+    from pivotplan.planning._gridsearch import _matmul3, _roll_cosine, _roll_floor, _rotate_axis_angle
 
     rng = np.random.default_rng(7)
     J1 = 361
-    R, Rj, M, R_t = (np.empty((3, 3)) for _ in range(4))
-    axis_t = np.zeros(3)
+    R = np.empty((3, 3))
     for trial in range(40):
         n = rng.normal(size=3)
         n /= np.linalg.norm(n)
@@ -438,15 +446,8 @@ def test_the_roll_floor_bounds_every_later_columns_roll(goal_set):
                 R_f = _rz(rng.uniform(-180, 180)) @ R_f
         k0, rho, phi0 = _roll_cosine(n, R_s, R_f, goal_set)
         for d in (1, -1):
-            roll = np.empty(J1)
-            for j in range(J1):
-                _rotate_axis_angle(n, d * j * _DEG, R)
-                _matmul3(R, R_s, Rj)
-                if goal_set:
-                    roll[j] = _roll_to_yaw(R_f, Rj, M, R_t, axis_t)
-                else:
-                    roll[j] = _rotation_angle_at(Rj[None], 0, R_f)
-            later = np.minimum.accumulate(np.degrees(roll)[::-1])[::-1]
+            roll = _column_rolls(n, R_s, R_f, d, J1, goal_set)
+            later = np.minimum.accumulate(roll[::-1])[::-1]
             floor = np.array([_roll_floor(j, d, J1, k0, rho, phi0) for j in range(J1)])
             assert np.all(floor <= later)
             assert np.all(later - floor < 1e-2)
@@ -465,15 +466,12 @@ def test_the_cost_floor_counts_the_rolls_ahead_and_bounds_every_later_path(goal_
         _matmul3,
         _roll_cosine,
         _roll_floor,
-        _roll_to_yaw,
         _rotate_axis_angle,
-        _rotation_angle_at,
     )
 
     rng = np.random.default_rng(11)
     J1 = 361
-    R, Rj, M, R_t = (np.empty((3, 3)) for _ in range(4))
-    axis_t = np.zeros(3)
+    R = np.empty((3, 3))
     out = np.empty(J1)
     for trial in range(24):
         n = rng.normal(size=3)
@@ -485,15 +483,7 @@ def test_the_cost_floor_counts_the_rolls_ahead_and_bounds_every_later_path(goal_
         k0, rho, phi0 = _roll_cosine(n, R_s, R_f, goal_set)
         kinds = [rng.random(360) < 0.6, np.ones(360, dtype=bool), np.zeros(360, dtype=bool)]
         for d in (1, -1):
-            roll = np.empty(J1)
-            for j in range(J1):
-                _rotate_axis_angle(n, d * j * _DEG, R)
-                _matmul3(R, R_s, Rj)
-                if goal_set:
-                    roll[j] = _roll_to_yaw(R_f, Rj, M, R_t, axis_t)
-                else:
-                    roll[j] = _rotation_angle_at(Rj[None], 0, R_f)
-            roll = np.degrees(roll)
+            roll = _column_rolls(n, R_s, R_f, d, J1, goal_set)
             for basic in kinds:
                 col = basic[(d * np.arange(J1)) % 360]
                 rolled = np.concatenate([[0], np.cumsum(~(col[:-1] & col[1:]))])  # rolls entered by column j
